@@ -1,0 +1,1 @@
+"""Command line (typer + rich). Each command lives in its own module with a ``register(app)``."""

@@ -1,0 +1,267 @@
+"""Profiles: the TOML files in ``profiles/`` that say how the rig is built and driven.
+
+A profile is named (``sim``, ``thesis``, ``jaco2-usb``) or given as a path. Every section maps to
+a frozen dataclass; unknown keys are refused so a typo never silently falls back to a default.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from enum import Enum
+from pathlib import Path
+from typing import Any, TypeVar
+
+from hapex.core.grid import GridSpec
+from hapex.errors import ConfigError, UserError
+
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
+PROFILES_DIR = PROJECT_ROOT / "profiles"
+WORLDS_DIR = PROFILES_DIR / "worlds"
+CALIBRATION_DIR = PROJECT_ROOT / "calibration"
+DEFAULT_PROFILE = "sim"
+
+
+class ArmDriver(str, Enum):
+    MOCK = "mock"
+    KINOVA_USB = "kinova-usb"
+    KINOVA_CAN = "kinova-can"
+
+
+class SensorDriver(str, Enum):
+    SIM = "sim"
+    OPTOFORCE_SERIAL = "optoforce-serial"
+    OPTOFORCE_CAN = "optoforce-can"
+
+
+@dataclass(frozen=True)
+class DriversConfig:
+    arm: ArmDriver = ArmDriver.MOCK
+    sensor: SensorDriver = SensorDriver.SIM
+    sensor_port: str = ""
+    can_channel: str = "can0"
+    can_interface: str = "socketcan"
+    arm_serial: str = ""
+    calibration: str = ""
+
+    @property
+    def is_simulated(self) -> bool:
+        return self.arm is ArmDriver.MOCK and self.sensor is SensorDriver.SIM
+
+
+@dataclass(frozen=True)
+class ArmConfig:
+    urdf: str = "j2n6s300.urdf"
+    home_deg: tuple[float, ...] = (275.3, 167.6, 57.4, 240.8, 82.8, 75.8)
+    # Margin added around each link's enclosing capsule (collision model), metres.
+    link_margin_m: float = 0.02
+
+
+@dataclass(frozen=True)
+class ToolConfig:
+    """The sensing tool held in the gripper: handle, sensor, stick.
+
+    The stick leaves the sensor along the tool's z axis. ``sensor_offset_m`` is the distance
+    from the end-effector frame origin to the sensor along the end-effector z axis. The fixed
+    exploring orientation points the stick forward (+x of the base), pitched down by
+    ``pitch_deg`` and turned left by ``yaw_deg``; a tilt keeps exploring moves off the stick's
+    axis so the stick can bend before it bottoms out.
+    """
+
+    handle_length_m: float = 0.10
+    handle_radius_m: float = 0.03
+    sensor_offset_m: float = 0.06
+    sensor_radius_m: float = 0.025
+    stick_length_m: float = 0.30
+    stick_radius_m: float = 0.006
+    stick_mass_kg: float = 0.05
+    pitch_deg: float = 20.0
+    yaw_deg: float = 0.0
+    roll_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class GridConfig:
+    cell_size_m: float = 0.10
+    first_layer_x_m: float = 0.50
+    bottom_z_m: float = 0.10
+    center_y_m: float = 0.0
+    shape: tuple[int, int, int] = (10, 10, 6)
+
+    def spec(self, shape: tuple[int, int, int] | None = None) -> GridSpec:
+        return GridSpec.placed(
+            shape or self.shape,
+            self.cell_size_m,
+            self.first_layer_x_m,
+            self.bottom_z_m,
+            self.center_y_m,
+        )
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    probe_speed_mps: float = 0.10
+    transit_speed_mps: float = 0.15
+    max_accel_mps2: float = 0.5
+    max_jerk_mps3: float = 4.0
+    control_period_s: float = 0.02
+    stream_period_s: float = 0.01
+    position_gain_per_s: float = 5.0
+    orientation_gain_per_s: float = 3.0
+    max_tracking_error_m: float = 0.01
+    singular_value_min: float = 0.02
+    goal_tolerance_m: float = 0.0005
+
+
+@dataclass(frozen=True)
+class ContactConfig:
+    lateral_threshold_n: float = 2.0
+    axial_threshold_n: float = 4.0
+    stale_after_s: float = 0.05
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    rate_hz: float = 100.0
+    filter_hz: float = 15.0
+    # Simulated sensor only.
+    noise_n: float = 0.05
+    vibration_n: float = 0.6
+    contact_stiffness_n_per_m: float = 2000.0
+
+
+@dataclass(frozen=True)
+class BodyConfig:
+    """The mobile robot body as a box in the arm base frame."""
+
+    min_m: tuple[float, float, float] = (-0.70, -0.30, -0.35)
+    max_m: tuple[float, float, float] = (0.20, 0.30, -0.02)
+
+
+@dataclass(frozen=True)
+class Profile:
+    name: str
+    description: str = ""
+    world: str = "benchmark"
+    drivers: DriversConfig = field(default_factory=DriversConfig)
+    arm: ArmConfig = field(default_factory=ArmConfig)
+    tool: ToolConfig = field(default_factory=ToolConfig)
+    grid: GridConfig = field(default_factory=GridConfig)
+    motion: MotionConfig = field(default_factory=MotionConfig)
+    contact: ContactConfig = field(default_factory=ContactConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    body: BodyConfig = field(default_factory=BodyConfig)
+    source: str = ""
+
+    @property
+    def urdf_path(self) -> Path:
+        p = Path(self.arm.urdf)
+        return p if p.is_absolute() else PROFILES_DIR / p
+
+    @property
+    def home_rad(self) -> tuple[float, ...]:
+        return tuple(math.radians(v) for v in self.arm.home_deg)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved profile as plain data (for run folders and logs)."""
+        out: dict[str, Any] = {"name": self.name, "description": self.description}
+        out["world"] = self.world
+        out["source"] = self.source
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if hasattr(v, "__dataclass_fields__"):
+                out[f.name] = {
+                    g.name: (x.value if isinstance(x, Enum) else x)
+                    for g in fields(v)
+                    for x in [getattr(v, g.name)]
+                }
+        return out
+
+
+T = TypeVar("T")
+
+
+def _build(cls: type[T], data: dict[str, Any], where: str) -> T:
+    known = {f.name: f for f in fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}")
+    kwargs: dict[str, Any] = {}
+    defaults = cls()  # type: ignore[call-arg]
+    for key, value in data.items():
+        default = getattr(defaults, key)
+        try:
+            if isinstance(default, Enum):
+                value = type(default)(value)
+            elif isinstance(default, tuple):
+                value = tuple(value)
+                if len(value) != len(default):
+                    raise ValueError(f"expected {len(default)} values")
+                value = tuple(type(d)(v) for d, v in zip(default, value))
+            elif isinstance(default, bool):
+                value = bool(value)
+            elif isinstance(default, float):
+                value = float(value)
+            elif isinstance(default, int):
+                value = int(value)
+            elif isinstance(default, str):
+                value = str(value)
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"{where}: bad value for {key}: {e}") from None
+        kwargs[key] = value
+    return cls(**kwargs)
+
+
+_SECTIONS = {
+    "drivers": DriversConfig,
+    "arm": ArmConfig,
+    "tool": ToolConfig,
+    "grid": GridConfig,
+    "motion": MotionConfig,
+    "contact": ContactConfig,
+    "sensor": SensorConfig,
+    "body": BodyConfig,
+}
+
+
+def available_profiles() -> list[str]:
+    return sorted(p.stem for p in PROFILES_DIR.glob("*.toml"))
+
+
+def resolve_profile_path(name_or_path: str) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or "/" in name_or_path:
+        if not p.is_file():
+            raise ConfigError(f"profile file not found: {name_or_path}")
+        return p
+    candidate = PROFILES_DIR / f"{name_or_path}.toml"
+    if not candidate.is_file():
+        names = ", ".join(available_profiles()) or "none"
+        raise UserError(f"unknown profile {name_or_path!r} (available: {names})")
+    return candidate
+
+
+def load_profile(name_or_path: str = DEFAULT_PROFILE) -> Profile:
+    """Load a profile by name (``profiles/NAME.toml``) or by path."""
+    path = resolve_profile_path(name_or_path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"cannot read profile {path}: {e}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"profile {path} is not valid TOML: {e}") from None
+    where = f"profile {path.name}"
+    kwargs: dict[str, Any] = {"name": str(data.pop("name", path.stem)), "source": str(path)}
+    for key in ("description", "world"):
+        if key in data:
+            kwargs[key] = str(data.pop(key))
+    for section, cls in _SECTIONS.items():
+        if section in data:
+            raw = data.pop(section)
+            if not isinstance(raw, dict):
+                raise ConfigError(f"{where}: [{section}] must be a table")
+            kwargs[section] = _build(cls, raw, f"{where} [{section}]")
+    if data:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(sorted(data))}")
+    return Profile(**kwargs)

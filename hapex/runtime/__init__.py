@@ -1,0 +1,1 @@
+"""asyncio runtime: wires the core to the drivers with one clock object."""

@@ -1,0 +1,126 @@
+"""One clock for the runtime: the real monotonic clock, or a deterministic simulated one.
+
+Both satisfy ``drivers.clock.ClockLike``: ``now_s()`` and ``await sleep_until(t_s)``.
+
+The simulated clock runs inside an ordinary asyncio loop. Sleepers park on futures in a heap;
+a driver task (:meth:`SimClock.run`) advances time to the earliest deadline only when every
+other task is blocked (the loop's ready queue is empty), so the outcome does not depend on
+wall-clock timing: same inputs and seed, same run. It runs as fast as the CPU allows.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import heapq
+import itertools
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Awaitable
+from typing import TypeVar
+
+T = TypeVar("T")
+
+
+class Clock(ABC):
+    """Time source of a run."""
+
+    simulated: bool = False
+
+    @abstractmethod
+    def now_s(self) -> float: ...
+
+    @abstractmethod
+    async def sleep_until(self, t_s: float) -> None: ...
+
+    async def sleep(self, dt_s: float) -> None:
+        await self.sleep_until(self.now_s() + max(0.0, dt_s))
+
+    @abstractmethod
+    def run(self, main: Awaitable[T]) -> T:
+        """Run ``main`` to completion on this clock (creates the event loop)."""
+
+
+class RealClock(Clock):
+    """``time.monotonic``; sleeps to absolute deadlines so periodic loops do not drift."""
+
+    def now_s(self) -> float:
+        return time.monotonic()
+
+    async def sleep_until(self, t_s: float) -> None:
+        delay = t_s - time.monotonic()
+        if delay > 0:
+            await asyncio.sleep(delay)
+        else:
+            await asyncio.sleep(0)
+
+    def run(self, main: Awaitable[T]) -> T:
+        async def _wrap() -> T:
+            return await main
+
+        return asyncio.run(_wrap())
+
+
+class SimClock(Clock):
+    """Deterministic discrete-event time for asyncio code.
+
+    ``sleep_until`` never touches the wall clock. Time advances only in :meth:`run`'s driver,
+    when no other task can make progress. Sleepers with equal deadlines wake in the order they
+    went to sleep.
+    """
+
+    simulated = True
+
+    def __init__(self, start_s: float = 0.0) -> None:
+        self._now_s = start_s
+        self._heap: list[tuple[float, int, asyncio.Future[None]]] = []
+        self._seq = itertools.count()
+
+    def now_s(self) -> float:
+        return self._now_s
+
+    async def sleep_until(self, t_s: float) -> None:
+        if t_s <= self._now_s:
+            await asyncio.sleep(0)
+            return
+        fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        heapq.heappush(self._heap, (t_s, next(self._seq), fut))
+        await fut
+
+    async def _drive(self, main_task: asyncio.Task[T]) -> None:
+        loop = asyncio.get_running_loop()
+        while not main_task.done():
+            # Let every runnable callback run before time moves on.
+            while getattr(loop, "_ready", None):
+                await asyncio.sleep(0)
+            if main_task.done():
+                break
+            while self._heap and self._heap[0][2].cancelled():
+                heapq.heappop(self._heap)
+            if not self._heap:
+                # Nothing scheduled on simulated time: someone waits on real I/O or an event.
+                await asyncio.sleep(0.001)
+                continue
+            t_s, _, fut = heapq.heappop(self._heap)
+            self._now_s = max(self._now_s, t_s)
+            fut.set_result(None)
+            # Wake every sleeper due at the same instant in this step.
+            while self._heap and self._heap[0][0] <= self._now_s:
+                _, _, f = heapq.heappop(self._heap)
+                if not f.cancelled():
+                    f.set_result(None)
+            await asyncio.sleep(0)
+
+    def run(self, main: Awaitable[T]) -> T:
+        async def _wrap() -> T:
+            task: asyncio.Task[T] = asyncio.ensure_future(main)
+            driver = asyncio.ensure_future(self._drive(task))
+            try:
+                return await task
+            finally:
+                driver.cancel()
+                try:
+                    await driver
+                except asyncio.CancelledError:
+                    pass
+
+        return asyncio.run(_wrap())

@@ -1,0 +1,26 @@
+import pytest
+
+from hapex.core.grid import GridSpec, parse_grid
+from hapex.errors import GridSpecError
+
+
+def test_parse_grid_accepts_w_h_d():
+    assert parse_grid("10x10x6") == (10, 10, 6)
+    assert parse_grid(" 3X4x5 ") == (3, 4, 5)
+
+
+@pytest.mark.parametrize("bad", ["", "10x10", "10x10x0", "axbxc", "10x10x6x1", "-1x2x3", "1000x1x1"])
+def test_parse_grid_rejects_malformed(bad):
+    with pytest.raises(GridSpecError):
+        parse_grid(bad)
+
+
+def test_thesis_placement_centres_and_indices():
+    g = GridSpec.placed((10, 10, 6), 0.1, first_layer_x_m=0.5, bottom_z_m=0.1)
+    assert g.origin_m == pytest.approx((0.5, -0.5, 0.1))
+    assert g.center_m((0, 0, 0)) == pytest.approx((0.55, -0.45, 0.15))
+    assert g.center_m((9, 9, 5)) == pytest.approx((1.05, 0.45, 1.05))
+    assert g.index_of(g.center_m((3, 7, 2))) == (3, 7, 2)
+    assert g.index_of((0.4, 0.0, 0.5)) is None
+    assert len(list(g.neighbours6((0, 0, 0)))) == 3
+    assert len(list(g.neighbours6((4, 4, 2)))) == 6
