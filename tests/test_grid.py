@@ -24,3 +24,16 @@ def test_thesis_placement_centres_and_indices():
     assert g.index_of((0.4, 0.0, 0.5)) is None
     assert len(list(g.neighbours6((0, 0, 0)))) == 3
     assert len(list(g.neighbours6((4, 4, 2)))) == 6
+
+
+def test_benchmark_world_occupies_the_expected_thesis_cells():
+    from hapex.core.world import load_world
+
+    world = load_world("benchmark")
+    g = GridSpec.placed((10, 10, 6), 0.1, first_layer_x_m=0.5, bottom_z_m=0.1)
+    occupied = {i for i in g.indices() if world.occupies(*g.cell_bounds_m(i))}
+    assert (4, 0, 1) in occupied and (4, 2, 3) in occupied
+    assert (4, 3, 1) not in occupied and (4, 4, 1) not in occupied  # the gap
+    assert (4, 5, 1) in occupied and (7, 6, 4) in occupied
+    assert not any(i[2] == 0 for i in occupied)  # nearest layer is free
+    assert len(occupied) == 3 * 3 * 3 + 7 * 2 * 4
