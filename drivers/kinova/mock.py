@@ -1,0 +1,213 @@
+"""A software JACO2 that behaves like the real base's joint-velocity streaming.
+
+What it reproduces (hardware.md, "Joint-velocity streaming"):
+
+- one velocity point consumed per 10 ms firmware cycle from a queue (about 2000 deep); a cycle
+  with an empty queue runs at zero velocity, so motion stops when points stop arriving;
+- over-feeding fills the queue and the arm keeps moving through the backlog after the host
+  stops sending (``stop()`` erases the queue, as the SDK's EraseAllTrajectories does);
+- a command is truncated at the firmware acceleration limit (per joint, per cycle), clamped at
+  the joint speed limit, and a limited joint stops at its position limit;
+- positions are reported through encoder quantisation; continuous joints are not wrapped.
+
+Time does not pass by itself: whoever owns the clock calls :meth:`firmware_cycle` once per
+10 ms (the simulated rig schedules it on the simulated clock). Faults can be injected.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
+from enum import Enum
+
+from drivers.errors import DeviceLost, DeviceNotFound, DriverError
+from drivers.kinova.arm import DOF, JACO2_HOME_RAD, JACO2_LIMITS, Arm, ArmLimits
+
+
+class MockFault(str, Enum):
+    """Faults the mock can be told to show."""
+
+    DISCONNECTED = "disconnected"  # every call raises DeviceLost
+    NO_DEVICE = "no_device"  # connect() finds no arm
+    FROZEN_JOINT = "frozen_joint"  # joint 0 ignores commands (e.g. a tripped actuator)
+
+
+class ControlState(str, Enum):
+    DISCONNECTED = "disconnected"
+    IDLE = "idle"  # connected, API control released
+    STREAMING = "streaming"  # control taken, consuming velocity points
+    HOMING = "homing"
+
+
+@dataclass(frozen=True)
+class CycleRecord:
+    """What one firmware cycle did (for tests and benchmarks)."""
+
+    cycle: int
+    commanded_rad_s: tuple[float, ...] | None  # None: the queue was empty
+    applied_rad_s: tuple[float, ...]
+
+
+class MockArm(Arm):
+    """The simulated JACO2 base. Positions in radians (Kinova API angles)."""
+
+    def __init__(
+        self,
+        q0_rad: Sequence[float] = JACO2_HOME_RAD,
+        limits: ArmLimits = JACO2_LIMITS,
+        home_rad: Sequence[float] = JACO2_HOME_RAD,
+        record: bool = False,
+    ) -> None:
+        if len(q0_rad) != DOF:
+            raise ValueError(f"expected {DOF} joint angles")
+        self.limits = limits
+        self._q = [float(v) for v in q0_rad]
+        self._qd = [0.0] * DOF
+        self._home = [float(v) for v in home_rad]
+        self._queue: deque[tuple[float, ...]] = deque()
+        self.state = ControlState.DISCONNECTED
+        self.faults: set[MockFault] = set()
+        self.cycles = 0
+        self.dropped_points = 0
+        self.truncated_cycles = 0
+        self.record = record
+        self.history: list[CycleRecord] = []
+
+    # -- faults ---------------------------------------------------------------------------
+    def inject_fault(self, fault: MockFault) -> None:
+        self.faults.add(fault)
+
+    def clear_fault(self, fault: MockFault) -> None:
+        self.faults.discard(fault)
+
+    def _check_link(self) -> None:
+        if MockFault.DISCONNECTED in self.faults:
+            raise DeviceLost("mock arm: USB link lost")
+        if self.state is ControlState.DISCONNECTED:
+            raise DriverError("mock arm: not connected")
+
+    # -- Arm interface --------------------------------------------------------------------
+    def connect(self) -> None:
+        if MockFault.NO_DEVICE in self.faults:
+            raise DeviceNotFound("mock arm: no Kinova device found")
+        if self.state is ControlState.DISCONNECTED:
+            self.state = ControlState.IDLE
+
+    def close(self) -> None:
+        if self.state is not ControlState.DISCONNECTED:
+            self._queue.clear()
+            self.state = ControlState.DISCONNECTED
+
+    def start(self) -> None:
+        self._check_link()
+        self._queue.clear()
+        self.state = ControlState.STREAMING
+
+    def stop(self) -> None:
+        self._check_link()
+        self._queue.clear()
+        self.state = ControlState.IDLE
+
+    def home(self) -> None:
+        self._check_link()
+        self._queue.clear()
+        self.state = ControlState.HOMING
+
+    def read_joint_positions_rad(self) -> tuple[float, ...]:
+        self._check_link()
+        res = self.limits.encoder_resolution_rad
+        return tuple(round(q / r) * r for q, r in zip(self._q, res))
+
+    def send_joint_velocity_point(self, qd_rad_s: Sequence[float]) -> None:
+        self._check_link()
+        if len(qd_rad_s) != DOF:
+            raise ValueError(f"expected {DOF} joint velocities, got {len(qd_rad_s)}")
+        if self.state is not ControlState.STREAMING:
+            return  # the real base ignores trajectory points without API control
+        if len(self._queue) >= self.limits.queue_depth:
+            self.dropped_points += 1
+            return
+        self._queue.append(tuple(float(v) for v in qd_rad_s))
+
+    # -- simulation -----------------------------------------------------------------------
+    @property
+    def queue_length(self) -> int:
+        return len(self._queue)
+
+    @property
+    def true_positions_rad(self) -> tuple[float, ...]:
+        """Unquantised joint angles (ground truth for tests and benchmarks)."""
+        return tuple(self._q)
+
+    @property
+    def velocities_rad_s(self) -> tuple[float, ...]:
+        return tuple(self._qd)
+
+    def set_positions(self, q_rad: Sequence[float]) -> None:
+        """Place the arm (simulation set-up only)."""
+        self._q = [float(v) for v in q_rad]
+        self._qd = [0.0] * DOF
+
+    def _homing_command(self) -> tuple[float, ...]:
+        """Firmware's own move home: each joint at most at its speed limit, until there."""
+        dt = self.limits.cycle_period_s
+        out = []
+        done = True
+        for j in range(DOF):
+            err = self._home[j] - self._q[j]
+            if self.limits.is_continuous(j):
+                err = math.remainder(err, 2.0 * math.pi)
+            vmax = self.limits.speed_rad_s[j] * 0.5
+            # Slow to stop on target: v <= sqrt(2 a |err|).
+            vstop = math.sqrt(2.0 * 0.5 * self.limits.accel_rad_s2[j] * abs(err))
+            v = math.copysign(min(vmax, vstop, abs(err) / dt), err)
+            if abs(err) > 1e-4 or abs(self._qd[j]) > 1e-3:
+                done = False
+            out.append(v)
+        if done:
+            self.state = ControlState.IDLE
+            return (0.0,) * DOF
+        return tuple(out)
+
+    def firmware_cycle(self) -> None:
+        """Advance the arm by one 10 ms control cycle of the base."""
+        if self.state is ControlState.DISCONNECTED:
+            return
+        dt = self.limits.cycle_period_s
+        self.cycles += 1
+        commanded: tuple[float, ...] | None
+        if self.state is ControlState.HOMING:
+            commanded = self._homing_command()
+        elif self.state is ControlState.STREAMING and self._queue:
+            commanded = self._queue.popleft()
+        else:
+            commanded = None
+        target = commanded if commanded is not None else (0.0,) * DOF
+        truncated = False
+        for j in range(DOF):
+            want = target[j]
+            if MockFault.FROZEN_JOINT in self.faults and j == 0:
+                want = 0.0
+            vmax = self.limits.speed_rad_s[j]
+            want = max(-vmax, min(vmax, want))
+            dv_max = self.limits.accel_rad_s2[j] * dt
+            dv = want - self._qd[j]
+            if abs(dv) > dv_max + 1e-12:
+                dv = math.copysign(dv_max, dv)
+                truncated = True
+            v_new = self._qd[j] + dv
+            # Trapezoidal integration of the velocity change over the cycle.
+            q_new = self._q[j] + 0.5 * (self._qd[j] + v_new) * dt
+            lo, hi = self.limits.lower_rad[j], self.limits.upper_rad[j]
+            if lo is not None and q_new < lo:
+                q_new, v_new = lo, 0.0
+            if hi is not None and q_new > hi:
+                q_new, v_new = hi, 0.0
+            self._q[j] = q_new
+            self._qd[j] = v_new
+        if truncated:
+            self.truncated_cycles += 1
+        if self.record:
+            self.history.append(CycleRecord(self.cycles, commanded, tuple(self._qd)))

@@ -1,0 +1,60 @@
+"""The 100 Hz rule as code: exactly one joint-velocity point per firmware cycle.
+
+The JACO2 base consumes one point every 10 ms from its queue; slower streaming leaves cycles at
+zero velocity (jagged motion), faster fills the queue and the arm keeps moving after the host
+stops. :class:`VelocityPacer` is clock-agnostic: whoever owns time (the runtime's asyncio task on
+the simulated or real clock, or ``drivers.kinova.pacing.PacingThread``) calls :meth:`cycle` once
+per period. It is also the first level of the dead-man: a command older than ``stale_after_s``
+is never repeated; zero is sent instead.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from drivers.kinova.arm import DOF, Arm
+
+ZERO: tuple[float, ...] = (0.0,) * DOF
+
+
+class VelocityPacer:
+    """Holds the latest command and sends exactly one point per :meth:`cycle` call."""
+
+    def __init__(self, arm: Arm, stale_after_s: float = 0.025) -> None:
+        self._arm = arm
+        self._stale_after_s = stale_after_s
+        self._command: tuple[float, ...] = ZERO
+        self._command_time_s: float | None = None
+        self.sent_count = 0
+        self.stale_count = 0
+        self.last_sent: tuple[float, ...] = ZERO
+        self.last_cycle_s: float | None = None
+
+    def set_command(self, qd_rad_s: Sequence[float], now_s: float) -> None:
+        """A new joint-velocity command from the control loop, valid from ``now_s``."""
+        if len(qd_rad_s) != DOF:
+            raise ValueError(f"expected {DOF} joint velocities, got {len(qd_rad_s)}")
+        self._command = tuple(float(v) for v in qd_rad_s)
+        self._command_time_s = now_s
+
+    def zero(self, now_s: float) -> None:
+        """Command zero velocity from now on (also what happens when commands stop)."""
+        self._command = ZERO
+        self._command_time_s = now_s
+
+    def current(self, now_s: float) -> tuple[float, ...]:
+        """What a cycle at ``now_s`` would send."""
+        if self._command_time_s is None or now_s - self._command_time_s > self._stale_after_s:
+            return ZERO
+        return self._command
+
+    def cycle(self, now_s: float) -> tuple[float, ...]:
+        """Send exactly one point: the fresh command, or zero; return what was sent."""
+        point = self.current(now_s)
+        if point is ZERO and self._command is not ZERO:
+            self.stale_count += 1
+        self._arm.send_joint_velocity_point(point)
+        self.sent_count += 1
+        self.last_sent = point
+        self.last_cycle_s = now_s
+        return point
