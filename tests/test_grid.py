@@ -9,7 +9,10 @@ def test_parse_grid_accepts_w_h_d():
     assert parse_grid(" 3X4x5 ") == (3, 4, 5)
 
 
-@pytest.mark.parametrize("bad", ["", "10x10", "10x10x0", "axbxc", "10x10x6x1", "-1x2x3", "1000x1x1"])
+BAD = ["", "10x10", "10x10x0", "axbxc", "10x10x6x1", "-1x2x3", "1000x1x1"]
+
+
+@pytest.mark.parametrize("bad", BAD)
 def test_parse_grid_rejects_malformed(bad):
     with pytest.raises(GridSpecError):
         parse_grid(bad)
