@@ -92,6 +92,14 @@ class Arm(ABC):
     def send_joint_velocity_point(self, qd_rad_s: Sequence[float]) -> None:
         """Queue exactly one joint-velocity point (one 10 ms firmware cycle)."""
 
+    def halt(self) -> None:
+        """Stop now: drop any queued points and command zero velocity, keeping control.
+
+        Backends override this with their fastest stop (the USB SDK erases the trajectory
+        queue first); the default sends one zero point.
+        """
+        self.send_joint_velocity_point((0.0,) * DOF)
+
     def __enter__(self) -> Arm:
         self.connect()
         return self

@@ -131,6 +131,12 @@ class MockArm(Arm):
             return
         self._queue.append(tuple(float(v) for v in qd_rad_s))
 
+    def halt(self) -> None:
+        self._check_link()
+        self._queue.clear()
+        if self.state is ControlState.STREAMING:
+            self._queue.append((0.0,) * DOF)
+
     # -- simulation -----------------------------------------------------------------------
     @property
     def queue_length(self) -> int:

@@ -46,9 +46,7 @@ def parse_grid(text: str) -> tuple[int, int, int]:
     if min(shape) < 1:
         raise GridSpecError(f"bad grid {text!r}: every dimension must be at least 1 cell")
     if max(shape) > MAX_CELLS_PER_AXIS:
-        raise GridSpecError(
-            f"bad grid {text!r}: at most {MAX_CELLS_PER_AXIS} cells along any axis"
-        )
+        raise GridSpecError(f"bad grid {text!r}: at most {MAX_CELLS_PER_AXIS} cells along any axis")
     return shape
 
 

@@ -1,0 +1,232 @@
+"""The collision scene: what the arm, tool and stick may not touch (python-fcl).
+
+Obstacles are the robot body (a box) and one box per grid cell that is not known free
+(unknown, occupied, out of reach, blocked). The target cell of a probe is open to the stick
+only: the arm links and the tool handle may never enter a cell not known free, the stick may
+enter just the one cell being explored. Space outside the grid is taken as known free (the
+thesis's assumption: the robot came from there).
+
+Obstacles are identified in fcl callbacks by their translation (cell centre or body centre),
+because python-fcl hands new wrapper objects to callbacks.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Iterable, Sequence
+from dataclasses import dataclass
+from enum import Enum
+from typing import Protocol
+
+import fcl
+import numpy as np
+
+from hapex.core.grid import GridSpec, Index
+
+BODY = "robot_body"
+
+
+class CapsuleLike(Protocol):
+    """A capsule between points ``a_m`` and ``b_m`` (base frame) of radius ``radius_m``."""
+
+    name: str
+    a_m: Sequence[float] | np.ndarray
+    b_m: Sequence[float] | np.ndarray
+    radius_m: float
+
+    @property
+    def part(self) -> Enum: ...
+
+
+@dataclass(frozen=True)
+class Hit:
+    """One predicted contact: which capsule, against which obstacle (a cell or the body)."""
+
+    capsule: str
+    obstacle: Index | str
+
+
+@dataclass(frozen=True)
+class CollisionReport:
+    hits: tuple[Hit, ...] = ()
+
+    @property
+    def collides(self) -> bool:
+        return bool(self.hits)
+
+    def describe(self) -> str:
+        if not self.hits:
+            return "no collision"
+        parts = [f"{h.capsule} with {_obstacle_name(h.obstacle)}" for h in self.hits[:4]]
+        more = f" (+{len(self.hits) - 4} more)" if len(self.hits) > 4 else ""
+        return "; ".join(parts) + more
+
+
+def _obstacle_name(ob: Index | str) -> str:
+    return ob if isinstance(ob, str) else f"cell {ob}"
+
+
+def _rotation_z_to(direction: np.ndarray) -> np.ndarray:
+    """A rotation taking the local z axis to the unit vector ``direction``."""
+    z = np.array([0.0, 0.0, 1.0])
+    d = direction
+    c = float(np.dot(z, d))
+    if c > 1.0 - 1e-12:
+        return np.eye(3)
+    if c < -1.0 + 1e-12:
+        return np.diag([1.0, -1.0, -1.0])
+    v = np.cross(z, d)
+    s2 = float(np.dot(v, v))
+    vx = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + vx + vx @ vx * ((1.0 - c) / s2)
+
+
+class CollisionScene:
+    """Body box plus one box per not-known-free cell, checked against capsules.
+
+    ``stick_parts`` names the capsule part values that belong to the stick (allowed into the
+    open cell); ``body_exempt`` names capsules mounted on the body (base, shoulder) that may
+    touch it.
+    """
+
+    def __init__(
+        self,
+        grid: GridSpec,
+        body_min_m: Sequence[float],
+        body_max_m: Sequence[float],
+        stick_parts: Iterable[str] = ("stick",),
+        body_exempt: Iterable[str] = (),
+        cell_inset_m: float = 0.0,
+    ) -> None:
+        self.grid = grid
+        self._stick_parts = frozenset(stick_parts)
+        self._body_exempt = frozenset(body_exempt)
+        lo = np.asarray(body_min_m, dtype=float)
+        hi = np.asarray(body_max_m, dtype=float)
+        self._body_center = (lo + hi) / 2.0
+        body = fcl.CollisionObject(fcl.Box(*(hi - lo)), fcl.Transform(self._body_center))
+        self._body_manager = fcl.DynamicAABBTreeCollisionManager()
+        self._body_manager.registerObjects([body])
+        self._body_manager.setup()
+        side = grid.cell_size_m - 2.0 * cell_inset_m
+        self._cell_objects: dict[Index, fcl.CollisionObject] = {}
+        for idx in grid.indices():
+            c = np.asarray(grid.center_m(idx))
+            self._cell_objects[idx] = fcl.CollisionObject(
+                fcl.Box(side, side, side), fcl.Transform(c)
+            )
+        self._blocked: set[Index] = set(self._cell_objects)
+        self._cells_manager = fcl.DynamicAABBTreeCollisionManager()
+        self._cells_manager.registerObjects(list(self._cell_objects.values()))
+        self._cells_manager.setup()
+        self._capsule_geoms: dict[tuple[str, float, float], fcl.CollisionObject] = {}
+        self._request = fcl.CollisionRequest()
+
+    # -- obstacles ------------------------------------------------------------------------
+    @property
+    def obstacle_cells(self) -> frozenset[Index]:
+        return frozenset(self._blocked)
+
+    def set_free(self, index: Index) -> None:
+        """The cell is known free: remove its obstacle box."""
+        if index in self._blocked:
+            self._blocked.remove(index)
+            self._cells_manager.unregisterObject(self._cell_objects[index])
+            self._cells_manager.update()
+
+    def set_obstacle(self, index: Index) -> None:
+        """The cell is not known free (again): add its obstacle box."""
+        if index not in self._blocked:
+            self._blocked.add(index)
+            self._cells_manager.registerObject(self._cell_objects[index])
+            self._cells_manager.update()
+
+    def sync_free(self, free_cells: Iterable[Index]) -> None:
+        """Make exactly ``free_cells`` free; every other cell an obstacle."""
+        free = set(free_cells)
+        for idx in list(self._blocked & free):
+            self.set_free(idx)
+        for idx in set(self._cell_objects) - free - self._blocked:
+            self.set_obstacle(idx)
+
+    # -- queries --------------------------------------------------------------------------
+    def _capsule_object(self, cap: CapsuleLike) -> fcl.CollisionObject:
+        a = np.asarray(cap.a_m, dtype=float)
+        b = np.asarray(cap.b_m, dtype=float)
+        axis = b - a
+        length = float(np.linalg.norm(axis))
+        key = (cap.name, round(length, 6), float(cap.radius_m))
+        obj = self._capsule_geoms.get(key)
+        rot = _rotation_z_to(axis / length) if length > 1e-9 else np.eye(3)
+        tf = fcl.Transform(rot, (a + b) / 2.0)
+        if obj is None:
+            geom = (
+                fcl.Capsule(float(cap.radius_m), length)
+                if length > 1e-9
+                else fcl.Sphere(float(cap.radius_m))
+            )
+            obj = fcl.CollisionObject(geom, tf)
+            self._capsule_geoms[key] = obj
+        else:
+            obj.setTransform(tf)
+        return obj
+
+    def _cell_of(self, translation: np.ndarray) -> Index | None:
+        return self.grid.index_of(
+            (float(translation[0]), float(translation[1]), float(translation[2]))
+        )
+
+    def check(
+        self, capsules: Iterable[CapsuleLike], open_cell: Index | None = None
+    ) -> CollisionReport:
+        """Every capsule against the body and the obstacle cells.
+
+        Stick capsules may enter ``open_cell``; nothing else may.
+        """
+        return self.check_open(capsules, frozenset() if open_cell is None else {open_cell})
+
+    def check_open(
+        self, capsules: Iterable[CapsuleLike], open_cells: Collection[Index] = ()
+    ) -> CollisionReport:
+        """As :meth:`check`, with several cells open to the stick (a blended probe)."""
+        hits: list[Hit] = []
+        found: list[Index] = []
+        body_hits: list[bool] = []
+
+        # The manager reports broad-phase (AABB) pairs; the narrow phase is ours.
+        def on_cell(o1: fcl.CollisionObject, o2: fcl.CollisionObject, _d: object) -> bool:
+            if fcl.collide(o1, o2, self._request, fcl.CollisionResult()) == 0:
+                return False
+            for o in (o1, o2):
+                t = o.getTranslation()
+                idx = self._cell_of(t)
+                if idx is not None and np.allclose(t, self.grid.center_m(idx), atol=1e-9):
+                    found.append(idx)
+            return False
+
+        def on_body(o1: fcl.CollisionObject, o2: fcl.CollisionObject, _d: object) -> bool:
+            if fcl.collide(o1, o2, self._request, fcl.CollisionResult()) == 0:
+                return False
+            body_hits.append(True)
+            return True
+
+        for cap in capsules:
+            obj = self._capsule_object(cap)
+            found.clear()
+            self._cells_manager.collide(obj, fcl.CollisionData(request=self._request), on_cell)
+            is_stick = _part_name(cap) in self._stick_parts
+            for idx in found:
+                if is_stick and idx in open_cells:
+                    continue
+                hits.append(Hit(cap.name, idx))
+            if cap.name not in self._body_exempt:
+                body_hits.clear()
+                self._body_manager.collide(obj, fcl.CollisionData(request=self._request), on_body)
+                if body_hits:
+                    hits.append(Hit(cap.name, BODY))
+        return CollisionReport(tuple(hits))
+
+
+def _part_name(cap: CapsuleLike) -> str:
+    part = cap.part
+    value = getattr(part, "value", part)
+    return str(value).lower()

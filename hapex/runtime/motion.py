@@ -1,0 +1,318 @@
+"""The 50 Hz motion loop: Ruckig reference -> Jacobian step -> predicted collision check -> pacer.
+
+One call of :meth:`MotionExecutor.move_line` drives the stick tip along a straight line. Each
+control period (20 ms) it reads the measured joints, samples the reference, runs the controller
+step, predicts the configuration one step ahead and checks it against the collision scene, then
+hands the joint velocities to the pacer, which streams them to the arm every 10 ms (two points per
+step). Any stop (contact from the sensor task, predicted collision, singularity, tracking error,
+joint limit, operator) is latched; the loop then commands zero and waits for the arm to stand
+still before it returns, so the caller always gets a resting arm and a measured overtravel.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from drivers.kinova.arm import Arm
+from drivers.kinova.pacer import VelocityPacer
+from hapex.core.collision import CollisionScene
+from hapex.core.control import ControllerConfig, StepResult, StopReason, control_step
+from hapex.core.grid import Index
+from hapex.core.reference import LineReference, PathLimits
+from hapex.runtime.clock import Clock
+from hapex.runtime.contact import ContactEvent, ContactMonitor
+from hapex.runtime.stop import StopEvent, StopLatch
+
+
+class MoveKind(str, Enum):
+    PROBE = "probe"  # into one unknown cell, at probe speed, contact armed
+    TRANSIT = "transit"  # through known-free cells, at transit speed, contact armed
+    RETRACT = "retract"  # back along the path just travelled, contact not re-armed
+    JOG = "jog"
+
+
+@dataclass(frozen=True)
+class Extension:
+    """A further collinear target handed to a running move (blend, no stop)."""
+
+    target_m: np.ndarray
+    open_cells: frozenset[Index]
+
+
+ExtendFn = Callable[[np.ndarray], Extension | None]
+PassedFn = Callable[[np.ndarray], None]
+
+
+@dataclass
+class MoveOutcome:
+    kind: MoveKind
+    reached: bool
+    start_m: np.ndarray
+    end_m: np.ndarray
+    target_m: np.ndarray
+    stop: StopEvent | None = None
+    contact: ContactEvent | None = None
+    contact_tip_m: np.ndarray | None = None
+    overtravel_m: float = 0.0
+    max_error_m: float = 0.0
+    final_error_m: float = 0.0
+    duration_s: float = 0.0
+    path_length_m: float = 0.0
+    steps: int = 0
+    min_speed_scale: float = 1.0
+    passed_m: list[np.ndarray] = field(default_factory=list)
+
+    @property
+    def reason(self) -> StopReason | None:
+        return self.stop.reason if self.stop else None
+
+
+@dataclass(frozen=True)
+class TrajectoryPoint:
+    t_s: float
+    q_rad: tuple[float, ...]
+    tip_m: tuple[float, float, float]
+    ref_m: tuple[float, float, float]
+
+
+class MotionExecutor:
+    """Runs straight-line moves of the stick tip on a rig's arm, pacer, clock and scene."""
+
+    def __init__(
+        self,
+        model: object,
+        arm: Arm,
+        pacer: VelocityPacer,
+        clock: Clock,
+        latch: StopLatch,
+        monitor: ContactMonitor,
+        scene: CollisionScene | None,
+        controller: ControllerConfig,
+        rotation_ref: np.ndarray,
+        period_s: float = 0.02,
+        goal_tolerance_m: float = 0.002,
+        fine_tolerance_m: float = 0.0005,
+        settle_s: float = 0.2,
+        accel_mps2: float = 0.5,
+        jerk_mps3: float = 4.0,
+    ) -> None:
+        self.model = model
+        self.arm = arm
+        self.pacer = pacer
+        self.clock = clock
+        self.latch = latch
+        self.monitor = monitor
+        self.scene = scene
+        self.controller = controller
+        self.rotation_ref = rotation_ref
+        self.period_s = period_s
+        self.goal_tolerance_m = goal_tolerance_m
+        self.fine_tolerance_m = fine_tolerance_m
+        self.settle_s = settle_s
+        self._last_qd = np.zeros(6)
+        self.accel_mps2 = accel_mps2
+        self.jerk_mps3 = jerk_mps3
+        self.trajectory: list[TrajectoryPoint] = []
+        self.record_trajectory = True
+        self.step_compute_s: list[float] = []
+        self.step_times_s: list[float] = []
+        self.tool_path_m = 0.0
+        self._last_tip: np.ndarray | None = None
+        self.settle_timeout_s = 3.0
+
+    # -- measurement ------------------------------------------------------------------------
+    def measured_q(self) -> np.ndarray:
+        return np.asarray(self.arm.read_joint_positions_rad(), dtype=float)
+
+    def tip_m(self, q: np.ndarray | None = None) -> np.ndarray:
+        q = self.measured_q() if q is None else q
+        return np.asarray(self.model.fk_tip(q)[:3, 3], dtype=float)  # type: ignore[attr-defined]
+
+    def _track(self, t_s: float, q: np.ndarray, tip: np.ndarray, ref: np.ndarray) -> None:
+        if self._last_tip is not None:
+            self.tool_path_m += float(np.linalg.norm(tip - self._last_tip))
+        self._last_tip = tip
+        if self.record_trajectory:
+            self.trajectory.append(
+                TrajectoryPoint(
+                    t_s,
+                    tuple(float(v) for v in q),
+                    tuple(float(v) for v in tip),  # type: ignore[arg-type]
+                    tuple(float(v) for v in ref),  # type: ignore[arg-type]
+                )
+            )
+
+    # -- safety checks --------------------------------------------------------------------------
+    def predict_collision(self, q_next: np.ndarray, open_cells: frozenset[Index]) -> str | None:
+        if self.scene is None:
+            return None
+        caps = self.model.collision_capsules(q_next)  # type: ignore[attr-defined]
+        report = self.scene.check_open(caps, open_cells)
+        return report.describe() if report.collides else None
+
+    def joint_limit_violation(self, q_next: np.ndarray) -> str | None:
+        lo = self.model.lower_rad  # type: ignore[attr-defined]
+        hi = self.model.upper_rad  # type: ignore[attr-defined]
+        bad = np.nonzero((q_next < lo) | (q_next > hi))[0]
+        if bad.size:
+            j = int(bad[0])
+            return f"joint {j + 1} would leave its limits ({np.degrees(q_next[j]):.1f} deg)"
+        return None
+
+    # -- the loop ---------------------------------------------------------------------------
+    async def move_line(
+        self,
+        target_m: np.ndarray,
+        speed_mps: float,
+        kind: MoveKind,
+        open_cells: frozenset[Index] = frozenset(),
+        extend: ExtendFn | None = None,
+        on_passed: PassedFn | None = None,
+        lookahead_m: float = 0.03,
+    ) -> MoveOutcome:
+        """Drive the tip in a straight line to ``target_m`` and return with the arm at rest."""
+        import time
+
+        target = np.asarray(target_m, dtype=float)
+        q = self.measured_q()
+        start = self.tip_m(q)
+        limits = PathLimits(speed_mps, self.accel_mps2, self.jerk_mps3)
+        ref = LineReference(start, target, limits)
+        outcome = MoveOutcome(kind, False, start, start, target)
+        if self.latch.tripped:
+            outcome.stop = self.latch.event
+            return outcome
+        self.monitor.armed = kind is not MoveKind.RETRACT
+        self.monitor.tip_position = lambda: tuple(self.tip_m())  # type: ignore[assignment,return-value]
+        contacts_before = len(self.monitor.events)
+        t0 = self.clock.now_s()
+        tau = 0.0
+        k = 0
+        settle_deadline: float | None = None
+        open_now = open_cells
+        pending: list[np.ndarray] = []  # targets passed through by extension
+        while True:
+            t_k = t0 + k * self.period_s
+            await self.clock.sleep_until(t_k)
+            k += 1
+            if self.latch.tripped:
+                break
+            w0 = time.perf_counter()
+            q = self.measured_q()
+            tip = self.tip_m(q)
+            p_ref, v_ref, _ = ref.sample(tau)
+            self._track(t_k, q, tip, p_ref)
+            err = float(np.linalg.norm(p_ref - tip))
+            outcome.max_error_m = max(outcome.max_error_m, err)
+            # Targets passed through by a blended extension: tip beyond them along the line.
+            while pending and float(np.dot(tip - pending[0], ref.direction)) >= 0.0:
+                passed = pending.pop(0)
+                outcome.passed_m.append(passed)
+                if on_passed is not None:
+                    on_passed(passed)
+            remaining = float(np.linalg.norm(ref.target_m - tip))
+            if extend is not None and remaining < lookahead_m and not pending:
+                ext = extend(ref.target_m)
+                if ext is not None:
+                    pending.append(ref.target_m.copy())
+                    ref.retarget(tau, ext.target_m)
+                    tau = 0.0
+                    open_now = ext.open_cells
+                    outcome.target_m = ext.target_m
+                    p_ref, v_ref, _ = ref.sample(tau)
+                    remaining = float(np.linalg.norm(ref.target_m - tip))
+                else:
+                    extend = None
+            if tau >= ref.duration_s:
+                # Reference at rest on the target: settle on the measured position (the encoder
+                # counts are ~1 mm at the tip, so fine settling is bounded in time).
+                if settle_deadline is None:
+                    settle_deadline = t_k + self.settle_s
+                if remaining <= self.fine_tolerance_m or (
+                    t_k >= settle_deadline and remaining <= self.goal_tolerance_m
+                ):
+                    outcome.reached = True
+                    self.step_compute_s.append(time.perf_counter() - w0)
+                    break
+                if t_k >= settle_deadline + 1.0:
+                    self.latch.trip(
+                        StopReason.TRACKING_ERROR,
+                        t_k,
+                        f"did not settle on target: {remaining * 1000:.1f} mm away",
+                    )
+                    break
+            step: StepResult = control_step(
+                self.model,
+                q,
+                p_ref,
+                v_ref,
+                self.rotation_ref,
+                self.controller,  # type: ignore[arg-type]
+            )
+            if step.stop is not None:
+                self.latch.trip(step.stop, t_k, step.detail)
+                break
+            q_next = q + step.qd_rad_s * self.period_s
+            problem = self.joint_limit_violation(q_next)
+            if problem:
+                self.latch.trip(StopReason.JOINT_LIMIT, t_k, problem)
+                break
+            problem = self.predict_collision(q_next, open_now)
+            if problem:
+                self.latch.trip(StopReason.COLLISION_PREDICTED, t_k, problem)
+                break
+            if self.latch.tripped:  # a contact may have arrived meanwhile
+                break
+            self.pacer.set_command(step.qd_rad_s, self.clock.now_s())
+            self._last_qd = step.qd_rad_s
+            outcome.min_speed_scale = min(outcome.min_speed_scale, step.speed_scale)
+            tau += self.period_s * step.speed_scale
+            self.step_compute_s.append(time.perf_counter() - w0)
+            self.step_times_s.append(t_k)
+        self.pacer.zero(self.clock.now_s())
+        if self.latch.tripped:
+            outcome.stop = self.latch.event
+        if len(self.monitor.events) > contacts_before:
+            outcome.contact = self.monitor.events[-1]
+            if outcome.contact.tip_m is not None:
+                outcome.contact_tip_m = np.asarray(outcome.contact.tip_m)
+        if not outcome.reached:
+            await self.wait_until_still()
+        self._last_qd = np.zeros(6)
+        end = self.tip_m()
+        outcome.end_m = end
+        outcome.final_error_m = float(np.linalg.norm(end - outcome.target_m))
+        outcome.duration_s = self.clock.now_s() - t0
+        outcome.steps = k
+        if outcome.contact_tip_m is not None:
+            outcome.overtravel_m = float(np.linalg.norm(end - outcome.contact_tip_m))
+        outcome.path_length_m = float(np.linalg.norm(end - start))
+        return outcome
+
+    async def wait_until_still(self, quiet_s: float = 0.05) -> None:
+        """Command zero until the arm must have stopped and the joints read unchanged.
+
+        The firmware decelerates at its acceleration limit, so the arm needs at least
+        ``max |qd| / accel`` plus one queued cycle; then the readings must hold for ``quiet_s``
+        (encoder counts are coarse, so a short quiet time alone could hide slow motion).
+        """
+        limits = self.arm.limits
+        decel_s = max(abs(v) / a for v, a in zip(self._last_qd, limits.accel_rad_s2, strict=True))
+        t_min = self.clock.now_s() + decel_s + 2 * limits.cycle_period_s
+        t_end = self.clock.now_s() + self.settle_timeout_s
+        last = self.measured_q()
+        quiet_since = self.clock.now_s()
+        while self.clock.now_s() < t_end:
+            self.pacer.zero(self.clock.now_s())
+            await self.clock.sleep(limits.cycle_period_s)
+            q = self.measured_q()
+            now = self.clock.now_s()
+            if float(np.max(np.abs(q - last))) > 0.0:
+                quiet_since = now
+            last = q
+            if now >= t_min and now - quiet_since >= quiet_s:
+                return

@@ -1,0 +1,59 @@
+"""Latched stops. Zero velocity is the default; a tripped stop stays tripped until reset.
+
+A contact stop is reset by the stop-and-retract protocol once the retract has been planned;
+an emergency stop only by an explicit operator reset (``reset(emergency=True)``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from hapex.core.control import StopReason
+
+
+@dataclass(frozen=True)
+class StopEvent:
+    reason: StopReason
+    t_s: float
+    detail: str = ""
+
+
+class StopLatch:
+    """The one place that says whether the arm may move."""
+
+    def __init__(self) -> None:
+        self._event: StopEvent | None = None
+        self._emergency: StopEvent | None = None
+        self._listeners: list[Callable[[StopEvent], None]] = []
+        self.history: list[StopEvent] = []
+
+    def on_trip(self, listener: Callable[[StopEvent], None]) -> None:
+        """Call ``listener`` synchronously, at once, whenever a stop trips."""
+        self._listeners.append(listener)
+
+    @property
+    def tripped(self) -> bool:
+        return self._event is not None or self._emergency is not None
+
+    @property
+    def event(self) -> StopEvent | None:
+        return self._emergency or self._event
+
+    def trip(self, reason: StopReason, t_s: float, detail: str = "") -> StopEvent:
+        event = StopEvent(reason, t_s, detail)
+        if reason is StopReason.EMERGENCY_STOP:
+            if self._emergency is None:
+                self._emergency = event
+        elif self._event is None:
+            self._event = event
+        self.history.append(event)
+        for listener in self._listeners:
+            listener(event)
+        return event
+
+    def reset(self, emergency: bool = False) -> None:
+        """Clear the latch. An emergency stop needs ``emergency=True`` (an operator action)."""
+        self._event = None
+        if emergency:
+            self._emergency = None

@@ -1,0 +1,103 @@
+"""Contact model of the simulated rig: the stick pressing into world boxes.
+
+The stick is a capsule from the sensor (``a``) to the tip (``b``). For each box, the deepest
+point of the stick inside the box (signed distance of points along the stick axis, minus the
+stick radius) gives a penetration depth; the box pushes back with a linear spring along the
+outward normal of the face nearest that point: ``F = k * depth * n`` (base frame, newtons).
+
+The force reaches the sensor through the tool: the stick is a lever pivoting in the tool frame,
+so a lateral push on the stick reads as a lateral force in the opposite direction at the dome,
+while an axial push passes straight through (thesis 2.5.2). That lever is the fixed map
+``LEVER = diag(-1, -1, 1)`` applied in the tool frame (z along the stick), to contact force and
+stick weight alike, so calibration sees one consistent frame: ``R_base_dome = R_base_tool LEVER``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hapex.core.world import Box, World
+
+GRAVITY_MPS2 = 9.81
+LEVER = np.diag([-1.0, -1.0, 1.0])
+_SAMPLES = 65
+
+
+@dataclass(frozen=True)
+class StickContact:
+    force_base_n: np.ndarray
+    depth_m: float
+    point_m: np.ndarray | None
+    box: str = ""
+
+
+def _signed_distance(
+    points: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Signed distance of points to an axis-aligned box (negative inside) and outward normals."""
+    center = (lo + hi) / 2.0
+    half = (hi - lo) / 2.0
+    d = np.abs(points - center) - half
+    outside = np.linalg.norm(np.maximum(d, 0.0), axis=1)
+    inside = np.minimum(d.max(axis=1), 0.0)
+    sd = outside + inside
+    # Normal: outside -> from the clamped point; inside -> the nearest face's axis.
+    clamped = np.clip(points, lo, hi)
+    n_out = points - clamped
+    norms = np.linalg.norm(n_out, axis=1)
+    axis = np.argmax(d, axis=1)
+    n_in = np.zeros_like(points)
+    sign = np.sign(points[np.arange(len(points)), axis] - center[axis])
+    sign[sign == 0] = 1.0
+    n_in[np.arange(len(points)), axis] = sign
+    normals = np.where((norms > 1e-12)[:, None], n_out / np.maximum(norms, 1e-12)[:, None], n_in)
+    return sd, normals
+
+
+def box_contact(
+    box: Box, a_m: np.ndarray, b_m: np.ndarray, radius_m: float, stiffness_n_per_m: float
+) -> StickContact | None:
+    lo, hi = np.asarray(box.min_m), np.asarray(box.max_m)
+    # Quick reject: capsule bounding box against the box.
+    cap_lo = np.minimum(a_m, b_m) - radius_m
+    cap_hi = np.maximum(a_m, b_m) + radius_m
+    if np.any(cap_hi < lo) or np.any(cap_lo > hi):
+        return None
+    s = np.linspace(0.0, 1.0, _SAMPLES)[:, None]
+    pts = a_m + s * (b_m - a_m)
+    sd, normals = _signed_distance(pts, lo, hi)
+    depth = radius_m - sd
+    i = int(np.argmax(depth))
+    if depth[i] <= 0.0:
+        return None
+    f = stiffness_n_per_m * float(depth[i]) * normals[i]
+    return StickContact(f, float(depth[i]), pts[i], box.name)
+
+
+def stick_contact(
+    world: World, a_m: np.ndarray, b_m: np.ndarray, radius_m: float, stiffness_n_per_m: float
+) -> StickContact:
+    """Total spring force of every box the stick presses into."""
+    total = np.zeros(3)
+    deepest: StickContact | None = None
+    for box in world.boxes:
+        c = box_contact(box, a_m, b_m, radius_m, stiffness_n_per_m)
+        if c is None:
+            continue
+        total += c.force_base_n
+        if deepest is None or c.depth_m > deepest.depth_m:
+            deepest = c
+    if deepest is None:
+        return StickContact(total, 0.0, None)
+    return StickContact(total, deepest.depth_m, deepest.point_m, deepest.box)
+
+
+def dome_force(R_base_tool: np.ndarray, force_base_n: np.ndarray) -> np.ndarray:
+    """What the sensor dome reads (sensor frame, z axial) for a force applied to the stick."""
+    return LEVER @ (R_base_tool.T @ force_base_n)
+
+
+def weight_base_n(mass_kg: float) -> np.ndarray:
+    return np.array([0.0, 0.0, -mass_kg * GRAVITY_MPS2])

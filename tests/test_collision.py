@@ -1,0 +1,81 @@
+"""The collision scene refuses what the arm may not touch and lets the stick into its cell."""
+
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from hapex.core.collision import BODY, CollisionScene
+from hapex.core.grid import GridSpec
+
+
+class P(Enum):
+    ARM = "arm"
+    STICK = "stick"
+
+
+@dataclass(frozen=True)
+class Cap:
+    name: str
+    part: P
+    a_m: tuple
+    b_m: tuple
+    radius_m: float
+
+
+GRID = GridSpec.placed((3, 3, 2), 0.1, first_layer_x_m=0.5, bottom_z_m=0.1)
+BODY_MIN, BODY_MAX = (-0.5, -0.3, -0.4), (0.2, 0.3, -0.02)
+
+
+def scene() -> CollisionScene:
+    return CollisionScene(GRID, BODY_MIN, BODY_MAX, body_exempt=("base",))
+
+
+def stick_into(cell) -> Cap:
+    c = np.array(GRID.center_m(cell))
+    return Cap("stick", P.STICK, tuple(c - [0.3, 0, 0]), tuple(c), 0.006)
+
+
+def test_every_unknown_cell_is_an_obstacle_until_known_free():
+    s = scene()
+    assert len(s.obstacle_cells) == GRID.cell_count
+    r = s.check([stick_into((1, 1, 0))])
+    assert r.collides and r.hits[0].obstacle == (1, 1, 0)
+
+
+def test_target_cell_is_open_to_the_stick_only():
+    s = scene()
+    stick = stick_into((1, 1, 0))
+    assert not s.check([stick], open_cell=(1, 1, 0)).collides
+    arm = Cap("link_6", P.ARM, stick.a_m, stick.b_m, 0.006)
+    r = s.check([arm], open_cell=(1, 1, 0))
+    assert r.collides and r.hits[0].obstacle == (1, 1, 0)
+
+
+def test_stick_crossing_a_second_unknown_cell_is_refused():
+    s = scene()
+    # Tip in (1,1,1): the stick passes through (1,1,0), which is still unknown.
+    r = s.check([stick_into((1, 1, 1))], open_cell=(1, 1, 1))
+    assert [h.obstacle for h in r.hits] == [(1, 1, 0)]
+    s.set_free((1, 1, 0))
+    assert not s.check([stick_into((1, 1, 1))], open_cell=(1, 1, 1)).collides
+    s.set_obstacle((1, 1, 0))  # occupied again (for example a contact was found)
+    assert s.check([stick_into((1, 1, 1))], open_cell=(1, 1, 1)).collides
+
+
+def test_narrow_phase_not_just_bounding_boxes():
+    s = scene()
+    # A thin diagonal capsule whose AABB overlaps cell (0,0,0) but whose body passes clear.
+    lo, hi = GRID.cell_bounds_m((0, 0, 0))
+    a = (lo[0] - 0.02, hi[1] + 0.03, lo[2] - 0.03)
+    b = (hi[0] + 0.03, hi[1] + 0.03, hi[2] + 0.03)
+    s.sync_free([i for i in GRID.indices() if i != (0, 0, 0)])
+    assert not s.check([Cap("link_4", P.ARM, a, b, 0.005)]).collides
+
+
+def test_robot_body_and_exemptions():
+    s = scene()
+    inside = Cap("link_2", P.ARM, (0.0, 0.0, -0.1), (0.0, 0.0, 0.1), 0.04)
+    assert s.check([inside]).hits[0].obstacle == BODY
+    base = Cap("base", P.ARM, (0.0, 0.0, -0.1), (0.0, 0.0, 0.1), 0.04)
+    assert not s.check([base]).collides
