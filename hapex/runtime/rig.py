@@ -1,0 +1,254 @@
+"""The rig: arm, sensor, clock, pacer, stop latch, contact monitor, scene and motion executor,
+wired together with the background tasks that keep them alive.
+
+Background tasks (all on the one clock):
+
+- the pacer: exactly one velocity point to the arm every 10 ms (the dead-man's first level:
+  zero when no fresh command came);
+- the simulated base (simulated rig only): one firmware cycle of the mock arm every 10 ms,
+  half a cycle after the pacer, like the real base consuming its queue;
+- the sensor: every sample goes through the contact monitor the moment it arrives;
+- the sensor watchdog: no valid sample within ``contact.stale_after_s`` trips a stale-sensor
+  stop.
+
+Any stop trips the latch, whose listener zeroes the pacer and halts the arm synchronously.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from drivers.optoforce.sim import SimulatedSensor
+
+from drivers.errors import DriverError, StaleStream
+from drivers.kinova.arm import Arm
+from drivers.kinova.mock import MockArm
+from drivers.kinova.pacer import VelocityPacer
+from drivers.optoforce.sensor import ForceSample, ForceSensor
+from hapex.config import Profile
+from hapex.core.collision import CollisionScene
+from hapex.core.control import ControllerConfig, StopReason
+from hapex.core.grid import GridSpec
+from hapex.core.kinematics import ArmModel
+from hapex.core.world import World
+from hapex.runtime.clock import Clock
+from hapex.runtime.contact import Compensator, ContactMonitor, raw_forces
+from hapex.runtime.motion import MotionExecutor
+from hapex.runtime.stop import StopEvent, StopLatch
+from hapex.sim.contact import dome_force, stick_contact, weight_base_n
+
+PACER_PHASE_S = 0.001
+FIRMWARE_PHASE_S = 0.005
+
+
+class LowPass:
+    """The DAQ's first-order low-pass filter, evaluated at the sample rate."""
+
+    def __init__(self, cutoff_hz: float, rate_hz: float) -> None:
+        self.alpha = 1.0 - math.exp(-2.0 * math.pi * cutoff_hz / rate_hz) if cutoff_hz > 0 else 1.0
+        self.y: np.ndarray | None = None
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        self.y = x.copy() if self.y is None else self.y + self.alpha * (x - self.y)
+        return self.y
+
+
+@dataclass
+class SimWorld:
+    """Ground truth of the simulated rig."""
+
+    world: World
+    mock: MockArm
+    sensor: SimulatedSensor
+    contact_log: list[tuple[float, float]] = field(default_factory=list)  # (t_s, depth_m)
+
+
+def make_force_source(
+    profile: Profile, model: ArmModel, mock: MockArm, world: World
+) -> Callable[[float], tuple[float, float, float]]:
+    """The true force at the sensor dome from the mock arm's true pose in the world."""
+    tool = profile.tool
+    weight = weight_base_n(tool.stick_mass_kg)
+    k = profile.sensor.contact_stiffness_n_per_m
+    lp = LowPass(profile.sensor.filter_hz, profile.sensor.rate_hz)
+
+    def source(_t_s: float) -> tuple[float, float, float]:
+        q = np.asarray(mock.true_positions_rad)
+        T_s = model.fk_sensor(q)
+        tip = model.fk_tip(q)[:3, 3]
+        c = stick_contact(world, T_s[:3, 3], tip, tool.stick_radius_m, k)
+        f = dome_force(T_s[:3, :3], c.force_base_n + weight)
+        y = lp(f)
+        return (float(y[0]), float(y[1]), float(y[2]))
+
+    return source
+
+
+class Rig:
+    """Everything a command that moves the arm needs, and its background tasks."""
+
+    def __init__(
+        self,
+        profile: Profile,
+        model: ArmModel,
+        arm: Arm,
+        sensor: ForceSensor,
+        clock: Clock,
+        grid: GridSpec | None = None,
+        sim: SimWorld | None = None,
+        compensate: Compensator = raw_forces,
+        controller: ControllerConfig | None = None,
+    ) -> None:
+        self.profile = profile
+        self.model = model
+        self.arm = arm
+        self.sensor = sensor
+        self.clock = clock
+        self.sim = sim
+        self.pacer = VelocityPacer(arm, stale_after_s=1.5 * profile.motion.control_period_s)
+        self.latch = StopLatch()
+        self.latch.on_trip(self._halt)
+        self.monitor = ContactMonitor(profile.contact, self.latch, compensate)
+        self.scene: CollisionScene | None = None
+        if grid is not None:
+            lo, hi = model.body_box()
+            self.scene = CollisionScene(
+                grid, lo, hi, stick_parts=("stick",), body_exempt=model.body_exempt_capsules()
+            )
+        m = profile.motion
+        self.controller = controller or ControllerConfig(
+            position_gain_per_s=m.position_gain_per_s,
+            orientation_gain_per_s=m.orientation_gain_per_s,
+            max_tracking_error_m=m.max_tracking_error_m,
+            singular_value_min=m.singular_value_min,
+        )
+        self.executor = MotionExecutor(
+            model,
+            arm,
+            self.pacer,
+            clock,
+            self.latch,
+            self.monitor,
+            self.scene,
+            self.controller,
+            model.exploring_rotation(),
+            period_s=m.control_period_s,
+            accel_mps2=m.max_accel_mps2,
+            jerk_mps3=m.max_jerk_mps3,
+        )
+        self.samples: list[ForceSample] = []
+        self.keep_samples = True
+        self.fault: BaseException | None = None
+        self._tasks: list[asyncio.Task[Any]] = []
+
+    # -- stops ------------------------------------------------------------------------------
+    def _halt(self, event: StopEvent) -> None:
+        """Latched stop: zero velocity now, in the caller's context (no await)."""
+        self.pacer.zero(self.clock.now_s())
+        try:
+            self.arm.halt()
+        except DriverError as e:  # the link is gone: nothing more can be sent
+            self.fault = e
+
+    # -- tasks ------------------------------------------------------------------------------
+    async def _pacer_task(self) -> None:
+        period = self.arm.limits.cycle_period_s
+        t0 = self.clock.now_s() + PACER_PHASE_S
+        k = 0
+        while True:
+            await self.clock.sleep_until(t0 + k * period)
+            k += 1
+            try:
+                self.pacer.cycle(self.clock.now_s())
+            except DriverError as e:
+                self.fault = e
+                self.latch.trip(StopReason.ARM_FAULT, self.clock.now_s(), str(e))
+                return
+
+    async def _firmware_task(self, mock: MockArm) -> None:
+        period = mock.limits.cycle_period_s
+        t0 = self.clock.now_s() + FIRMWARE_PHASE_S
+        k = 0
+        while True:
+            await self.clock.sleep_until(t0 + k * period)
+            k += 1
+            mock.firmware_cycle()
+
+    async def _sensor_task(self) -> None:
+        try:
+            async for sample in self.sensor.samples():
+                if self.keep_samples:
+                    self.samples.append(sample)
+                self.monitor.on_sample(sample)
+        except StaleStream as e:
+            self.fault = e
+            self.latch.trip(StopReason.STALE_SENSOR, self.clock.now_s(), str(e))
+        except DriverError as e:
+            self.fault = e
+            self.latch.trip(StopReason.SENSOR_FAULT, self.clock.now_s(), str(e))
+
+    async def start(self) -> None:
+        self.arm.connect()
+        self.arm.start()
+        await self.sensor.open()
+        self._tasks.append(asyncio.ensure_future(self._pacer_task()))
+        if self.sim is not None:
+            self._tasks.append(asyncio.ensure_future(self._firmware_task(self.sim.mock)))
+        self._tasks.append(asyncio.ensure_future(self._sensor_task()))
+        # Let the sensor deliver a first sample before anything moves.
+        await self.clock.sleep(0.05)
+
+    async def stop(self) -> None:
+        """Zero velocity, stop streaming, release the arm and the sensor."""
+        self.pacer.zero(self.clock.now_s())
+        try:
+            self.arm.halt()
+        except DriverError:
+            pass
+        for t in self._tasks:
+            t.cancel()
+        for t in self._tasks:
+            try:
+                await t
+            except (asyncio.CancelledError, Exception):
+                pass
+        self._tasks.clear()
+        try:
+            self.arm.stop()
+        except DriverError:
+            pass
+        self.arm.close()
+        await self.sensor.close()
+
+    async def __aenter__(self) -> Rig:
+        await self.start()
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.stop()
+
+
+def build_sim_rig(
+    profile: Profile,
+    world: World,
+    clock: Clock,
+    grid: GridSpec | None = None,
+    seed: int = 0,
+    q0_rad: np.ndarray | None = None,
+    model: ArmModel | None = None,
+) -> Rig:
+    """The simulated rig: mock JACO2 base, simulated OptoForce fed by the contact model."""
+    model = model or ArmModel.from_profile(profile)
+    q0 = profile.home_rad if q0_rad is None else tuple(float(v) for v in q0_rad)
+    mock = MockArm(q0_rad=q0, home_rad=profile.home_rad)
+    source = make_force_source(profile, model, mock, world)
+    s = profile.sensor
+    sensor = SimulatedSensor(
+        source, clock, rate_hz=s.rate_hz, noise_n=s.noise_n, vibration_n=s.vibration_n, seed=seed
+    )
+    return Rig(profile, model, mock, sensor, clock, grid=grid, sim=SimWorld(world, mock, sensor))
