@@ -113,6 +113,10 @@ class MotionExecutor:
         self.goal_tolerance_m = goal_tolerance_m
         self.fine_tolerance_m = fine_tolerance_m
         self.settle_s = settle_s
+        # Half a firmware cycle of measurement age; the command acts from the next cycle for
+        # two cycles, so its centre lies 1.5 cycles ahead.
+        self.measure_delay_s = 0.5 * arm.limits.cycle_period_s
+        self.command_lead_s = 1.5 * arm.limits.cycle_period_s
         self._last_qd = np.zeros(6)
         self.accel_mps2 = accel_mps2
         self.jerk_mps3 = jerk_mps3
@@ -204,7 +208,11 @@ class MotionExecutor:
             w0 = time.perf_counter()
             q = self.measured_q()
             tip = self.tip_m(q)
-            p_ref, v_ref, _ = ref.sample(tau)
+            # Latency: the measured joints are up to one firmware cycle old, and the command
+            # acts over the next two cycles. Compare with the reference where the measurement
+            # was taken; feed forward the velocity of where the command will act.
+            p_ref, _, _ = ref.sample(tau - self.measure_delay_s)
+            _, v_ref, _ = ref.sample(tau + self.command_lead_s)
             self._track(t_k, q, tip, p_ref)
             err = float(np.linalg.norm(p_ref - tip))
             outcome.max_error_m = max(outcome.max_error_m, err)
@@ -223,7 +231,8 @@ class MotionExecutor:
                     tau = 0.0
                     open_now = ext.open_cells
                     outcome.target_m = ext.target_m
-                    p_ref, v_ref, _ = ref.sample(tau)
+                    p_ref, _, _ = ref.sample(tau - self.measure_delay_s)
+                    _, v_ref, _ = ref.sample(tau + self.command_lead_s)
                     remaining = float(np.linalg.norm(ref.target_m - tip))
                 else:
                     extend = None
