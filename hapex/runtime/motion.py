@@ -124,9 +124,13 @@ class MotionExecutor:
         self.record_trajectory = True
         self.step_compute_s: list[float] = []
         self.step_times_s: list[float] = []
+        self.step_wake_s: list[float] = []  # when each step actually started (clock time)
         self.tool_path_m = 0.0
         self._last_tip: np.ndarray | None = None
         self.settle_timeout_s = 3.0
+        # Ground truth (simulated rig only): the true tip position, for benchmarks.
+        self.truth_tip: Callable[[], np.ndarray] | None = None
+        self.true_errors_m: list[float] = []
 
     # -- measurement ------------------------------------------------------------------------
     def measured_q(self) -> np.ndarray:
@@ -202,6 +206,7 @@ class MotionExecutor:
         while True:
             t_k = t0 + k * self.period_s
             await self.clock.sleep_until(t_k)
+            self.step_wake_s.append(self.clock.now_s())
             k += 1
             if self.latch.tripped:
                 break
@@ -214,6 +219,10 @@ class MotionExecutor:
             p_ref, _, _ = ref.sample(tau - self.measure_delay_s)
             _, v_ref, _ = ref.sample(tau + self.command_lead_s)
             self._track(t_k, q, tip, p_ref)
+            if self.truth_tip is not None:
+                self.true_errors_m.append(
+                    float(np.linalg.norm(ref.sample(tau)[0] - self.truth_tip()))
+                )
             err = float(np.linalg.norm(p_ref - tip))
             outcome.max_error_m = max(outcome.max_error_m, err)
             # Targets passed through by a blended extension: tip beyond them along the line.

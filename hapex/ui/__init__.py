@@ -1,0 +1,1 @@
+"""Terminal views (rich), with plain-line fallbacks when not on a terminal."""
