@@ -90,7 +90,7 @@ class CollisionScene:
 
     def __init__(
         self,
-        grid: GridSpec,
+        grid: GridSpec | None,
         body_min_m: Sequence[float],
         body_max_m: Sequence[float],
         stick_parts: Iterable[str] = ("stick",),
@@ -107,9 +107,9 @@ class CollisionScene:
         self._body_manager = fcl.DynamicAABBTreeCollisionManager()
         self._body_manager.registerObjects([body])
         self._body_manager.setup()
-        side = grid.cell_size_m - 2.0 * cell_inset_m
         self._cell_objects: dict[Index, fcl.CollisionObject] = {}
-        for idx in grid.indices():
+        side = grid.cell_size_m - 2.0 * cell_inset_m if grid is not None else 0.0
+        for idx in grid.indices() if grid is not None else ():
             c = np.asarray(grid.center_m(idx))
             self._cell_objects[idx] = fcl.CollisionObject(
                 fcl.Box(side, side, side), fcl.Transform(c)
@@ -171,6 +171,8 @@ class CollisionScene:
         return obj
 
     def _cell_of(self, translation: np.ndarray) -> Index | None:
+        if self.grid is None:
+            return None
         return self.grid.index_of(
             (float(translation[0]), float(translation[1]), float(translation[2]))
         )
@@ -199,7 +201,7 @@ class CollisionScene:
             for o in (o1, o2):
                 t = o.getTranslation()
                 idx = self._cell_of(t)
-                if idx is not None and np.allclose(t, self.grid.center_m(idx), atol=1e-9):
+                if idx is not None and np.allclose(t, self.grid.center_m(idx), atol=1e-9):  # type: ignore[union-attr]
                     found.append(idx)
             return False
 
@@ -212,7 +214,8 @@ class CollisionScene:
         for cap in capsules:
             obj = self._capsule_object(cap)
             found.clear()
-            self._cells_manager.collide(obj, fcl.CollisionData(request=self._request), on_cell)
+            if self._cell_objects:
+                self._cells_manager.collide(obj, fcl.CollisionData(request=self._request), on_cell)
             is_stick = _part_name(cap) in self._stick_parts
             for idx in found:
                 if is_stick and idx in open_cells:

@@ -128,6 +128,8 @@ class MotionExecutor:
         self.tool_path_m = 0.0
         self._last_tip: np.ndarray | None = None
         self.settle_timeout_s = 3.0
+        # The second level of the dead-man: a step starting this late stops the move.
+        self.watchdog_s = period_s
         # Ground truth (simulated rig only): the true tip position, for benchmarks.
         self.truth_tip: Callable[[], np.ndarray] | None = None
         self.true_errors_m: list[float] = []
@@ -181,6 +183,7 @@ class MotionExecutor:
         extend: ExtendFn | None = None,
         on_passed: PassedFn | None = None,
         lookahead_m: float = 0.03,
+        rotation_ref: np.ndarray | None = None,
     ) -> MoveOutcome:
         """Drive the tip in a straight line to ``target_m`` and return with the arm at rest."""
         import time
@@ -209,6 +212,16 @@ class MotionExecutor:
             self.step_wake_s.append(self.clock.now_s())
             k += 1
             if self.latch.tripped:
+                break
+            late_s = self.clock.now_s() - t_k
+            if late_s > self.watchdog_s:
+                # The loop itself fell behind: the arm would run on a stale command.
+                self.latch.trip(
+                    StopReason.WATCHDOG,
+                    t_k,
+                    f"control step started {late_s * 1000:.0f} ms late (limit "
+                    f"{self.watchdog_s * 1000:.0f} ms)",
+                )
                 break
             w0 = time.perf_counter()
             q = self.measured_q()
@@ -268,7 +281,7 @@ class MotionExecutor:
                 q,
                 p_ref,
                 v_ref,
-                self.rotation_ref,
+                self.rotation_ref if rotation_ref is None else rotation_ref,
                 self.controller,  # type: ignore[arg-type]
             )
             if step.stop is not None:

@@ -114,12 +114,11 @@ class Rig:
         self.latch = StopLatch()
         self.latch.on_trip(self._halt)
         self.monitor = ContactMonitor(profile.contact, self.latch, compensate)
-        self.scene: CollisionScene | None = None
-        if grid is not None:
-            lo, hi = model.body_box()
-            self.scene = CollisionScene(
-                grid, lo, hi, stick_parts=("stick",), body_exempt=model.body_exempt_capsules()
-            )
+        # Without a grid (jog, benchmarks) the scene still holds the robot body.
+        lo, hi = model.body_box()
+        self.scene: CollisionScene | None = CollisionScene(
+            grid, lo, hi, stick_parts=("stick",), body_exempt=model.body_exempt_capsules()
+        )
         m = profile.motion
         self.controller = controller or ControllerConfig(
             position_gain_per_s=m.position_gain_per_s,

@@ -1,0 +1,170 @@
+"""``hapex jog``: drive the stick tip by steps, on the simulated rig by default."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import sys
+import threading
+from collections.abc import AsyncIterator
+
+import numpy as np
+import typer
+from rich.console import Console, Group
+from rich.live import Live
+from rich.panel import Panel
+from rich.table import Table
+from rich.text import Text
+
+from hapex.cli.options import load_profile
+from hapex.errors import UserError
+
+KEYS = {
+    "w": "x+",
+    "s": "x-",
+    "a": "y+",
+    "d": "y-",
+    "r": "z+",
+    "f": "z-",
+    "W": "x+10",
+    "S": "x-10",
+    "A": "y+10",
+    "D": "y-10",
+    "R": "z+10",
+    "F": "z-10",
+    " ": "stop",
+    "u": "reset",
+    "q": "q",
+}
+STEPS_M = (0.005, 0.01, 0.02, 0.05, 0.10)
+HELP = (
+    "w/s x±  a/d y±  r/f z±  (capitals: 10 steps in one move)  [ ] step  "
+    "space STOP  u reset  q quit"
+)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("jog")(jog)
+
+
+def jog(
+    profile: str = typer.Option("sim", "--profile", help="profile name or path"),
+    world: str = typer.Option("", "--world", help="simulated world (default: the profile's)"),
+    script: str = typer.Option("", "--script", help='commands instead of keys, e.g. "x+ x+ z-"'),
+    step: float = typer.Option(0.01, "--step", help="step length, metres"),
+    speed: float = typer.Option(0.0, "--speed", help="tip speed m/s (default: probe speed)"),
+    fast: bool = typer.Option(False, "--fast", help="simulated clock (scripted runs)"),
+    arm: str = typer.Option("", "--arm", help="arm driver override"),
+    yes: bool = typer.Option(False, "--yes", help="confirm motion of real hardware in advance"),
+    json_out: bool = typer.Option(False, "--json", help="print a JSON summary at the end"),
+) -> None:
+    """Move the stick tip by steps along the base axes; contact stops the arm."""
+    from hapex.runtime.jog_session import MAX_STEP_M, Jogger, parse_script
+    from hapex.runtime.session import open_rig
+
+    if not 0.0 < step <= MAX_STEP_M:
+        raise UserError(f"--step must be in (0, {MAX_STEP_M}] m")
+    if speed < 0 or speed > 0.2:
+        raise UserError("--speed must be at most 0.2 m/s (the JACO2 Cartesian limit)")
+    prof = load_profile(profile)
+    commands = parse_script(script) if script else None
+    if commands is None and not sys.stdin.isatty():
+        raise UserError('hapex jog needs a terminal for keys, or --script "x+ y- ..."')
+    if fast and commands is None:
+        raise UserError("--fast is for scripted jogs (--script)")
+    console = Console(stderr=True)
+    with open_rig(
+        prof, world or prof.world, fast=fast, arm=arm, yes=yes, what="jog the stick tip"
+    ) as (rig, clock):
+        jogger = Jogger(rig, step_m=step, speed_mps=speed or None)
+
+        async def main() -> None:
+            async with rig:
+                jogger.rotation = rig.model.fk_tip(rig.executor.measured_q())[:3, :3].copy()
+                if commands is not None:
+
+                    async def scripted() -> AsyncIterator:  # type: ignore[type-arg]
+                        for c in commands:
+                            yield c
+
+                    await jogger.run(scripted())
+                else:
+                    await _interactive(jogger, console)
+
+        clock.run(main())
+    log = jogger.log
+    tip = np.round(rig.executor.tip_m(), 4).tolist()
+    if json_out:
+        print(
+            json.dumps(
+                {
+                    "moves": log.moves,
+                    "contacts": log.contacts,
+                    "refused": log.refused,
+                    "tip_m": tip,
+                    "events": log.events,
+                }
+            )
+        )
+    else:
+        for e in log.events:
+            print(e)
+
+
+async def _interactive(jogger, console: Console) -> None:  # type: ignore[no-untyped-def]
+    import termios
+    import tty
+
+    from hapex.runtime.jog_session import parse_command
+
+    loop = asyncio.get_running_loop()
+    keys: asyncio.Queue[str] = asyncio.Queue()
+    fd = sys.stdin.fileno()
+    old = termios.tcgetattr(fd)
+    stop_reader = threading.Event()
+
+    def reader() -> None:
+        while not stop_reader.is_set():
+            ch = sys.stdin.read(1)
+            loop.call_soon_threadsafe(keys.put_nowait, ch)
+            if ch == "q":
+                return
+
+    tty.setcbreak(fd)
+    threading.Thread(target=reader, daemon=True).start()
+    rig = jogger.rig
+
+    def screen() -> Panel:
+        q = rig.executor.measured_q()
+        tip = rig.executor.tip_m(q)
+        fx, fy, fz = rig.monitor.last_force_n
+        t = Table.grid(padding=(0, 2))
+        t.add_row("joints (deg)", " ".join(f"{v:7.1f}" for v in np.degrees(q)))
+        t.add_row("tip (m)", " ".join(f"{v:7.4f}" for v in tip))
+        t.add_row("force (N)", f"lateral {np.hypot(fx, fy):5.2f}  axial {abs(fz):5.2f}")
+        ev = rig.latch.event
+        t.add_row(
+            "stop", f"[bold red]{ev.reason.value}[/] {ev.detail}" if ev else "[green]clear[/]"
+        )
+        t.add_row("step", f"{jogger.step_m * 100:.1f} cm")
+        last = jogger.log.events[-1] if jogger.log.events else ""
+        return Panel(
+            Group(t, Text(last, style="italic"), Text(HELP, style="dim")), title="hapex jog"
+        )
+
+    try:
+        with Live(get_renderable=screen, console=console, refresh_per_second=8):
+            while True:
+                ch = await keys.get()
+                if ch in "[]":
+                    i = min(range(len(STEPS_M)), key=lambda k: abs(STEPS_M[k] - jogger.step_m))
+                    i = max(0, min(len(STEPS_M) - 1, i + (1 if ch == "]" else -1)))
+                    jogger.step_m = STEPS_M[i]
+                    continue
+                if ch not in KEYS:
+                    continue
+                if not await jogger.execute(parse_command(KEYS[ch])):
+                    break
+    finally:
+        stop_reader.set()
+        termios.tcsetattr(fd, termios.TCSADRAIN, old)

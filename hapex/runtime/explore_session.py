@@ -1,0 +1,226 @@
+"""One ``hapex explore`` run: build the rig, step the explorer, keep the map safe, report.
+
+The map is journaled cell by cell as it is learned (fsynced), so Ctrl-C, a crash or a kill
+loses no classified cell: ``--resume`` reloads the journal and carries on.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+
+from hapex import mapio
+from hapex.config import ArmDriver, Profile
+from hapex.core.control import StopReason
+from hapex.core.grid import CellState, GridSpec
+from hapex.core.kinematics import ArmModel
+from hapex.core.map import ExplorationMap
+from hapex.core.planners import make_planner
+from hapex.core.reach import ReachMap, compute_reach
+from hapex.core.world import load_world
+from hapex.errors import UserError
+from hapex.runtime.clock import Clock, RealClock, SimClock
+from hapex.runtime.explorer import ExploreAborted, Explorer
+from hapex.runtime.rig import Rig, build_sim_rig
+from hapex.runtime.runlog import RunFolder, default_run_dir
+from hapex.runtime.safety import SignalGuard, confirm_motion
+from hapex.ui.live import LiveView
+
+
+@dataclass(frozen=True)
+class ExploreRequest:
+    profile: Profile
+    shape: tuple[int, int, int]
+    world: str
+    planner: str
+    seed: int = 0
+    fast: bool = False
+    out: Path | None = None
+    resume: bool = False
+    dry_run: bool = False
+    arm: str = ""
+    yes: bool = False
+    blend: bool = True
+
+
+def _effective_profile(req: ExploreRequest) -> Profile:
+    from dataclasses import replace
+
+    p = req.profile
+    if req.arm:
+        try:
+            drv = ArmDriver(req.arm)
+        except ValueError:
+            names = ", ".join(d.value for d in ArmDriver)
+            raise UserError(f"unknown arm driver {req.arm!r} (available: {names})") from None
+        p = replace(p, drivers=replace(p.drivers, arm=drv))
+    return p
+
+
+def dry_run_plan(
+    grid: GridSpec, reach: ReachMap, planner_name: str, seed: int, n: int = 8
+) -> list[str]:
+    """The first moves the planner would make if every probed cell were free."""
+    planner = make_planner(planner_name, grid, seed)
+    cells = ExplorationMap(grid)
+    in_reach = frozenset(i for i in grid.indices() if reach.is_in_reach(i))
+    cells.mark_out_of_reach(in_reach)
+    entry = sorted((i for i in in_reach if i[2] == 0), key=lambda i: (i[1], i[0]))
+    if not entry:
+        return ["no cell of the nearest layer is in reach: nothing to explore"]
+    current = entry[0]
+    lines = [f"enter {current} from the front at {np.round(grid.center_m(current), 3).tolist()} m"]
+    cells.classify(current, CellState.FREE)
+    for _ in range(n - 1):
+        step = planner.next_step(cells, current, in_reach)
+        if step is None:
+            break
+        via = f" via {len(step.segments)} straight segment(s)" if step.is_transit else ""
+        lines.append(f"probe {step.target} from {step.launch}{via}")
+        cells.classify(step.target, CellState.FREE)
+        current = step.target
+    return lines
+
+
+def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
+    profile = _effective_profile(req)
+    grid = profile.grid.spec(req.shape)
+    if profile.drivers.arm is not ArmDriver.MOCK and req.fast:
+        raise UserError("--fast runs on simulated time and needs the simulated arm (mock)")
+    planner = make_planner(req.planner, grid, req.seed)
+    world = load_world(req.world)
+    model = ArmModel.from_profile(profile)
+    w0 = time.perf_counter()
+    reach = compute_reach(model, grid, np.asarray(profile.ready_rad))
+    base_summary: dict[str, Any] = {
+        "grid": list(grid.shape),
+        "cell_size_m": grid.cell_size_m,
+        "origin_m": list(grid.origin_m),
+        "planner": req.planner,
+        "seed": req.seed,
+        "world": world.name,
+        "profile": profile.name,
+    }
+    if req.dry_run:
+        plan = dry_run_plan(grid, reach, req.planner, req.seed)
+        console.print(
+            f"[bold]dry run[/]: nothing moves. {reach.in_reach_count} of "
+            f"{grid.cell_count} cells in reach ({reach.fraction_in_reach:.0%})."
+        )
+        for line in plan:
+            console.print("  " + line)
+        return {
+            **base_summary,
+            "dry_run": True,
+            "in_reach": reach.in_reach_count,
+            "first_moves": plan,
+            "map": None,
+        }
+
+    if profile.drivers.arm is not ArmDriver.MOCK:
+        from hapex.runtime.hardware import build_hardware_rig
+
+        confirm_motion(profile, f"explore a {grid.format_shape()} grid", req.yes, req.dry_run)
+        clock: Clock = RealClock()
+        rig: Rig = build_hardware_rig(profile, clock, grid, model)
+    else:
+        clock = SimClock() if req.fast else RealClock()
+        rig = build_sim_rig(profile, world, clock, grid=grid, seed=req.seed, model=model)
+
+    out = req.out or default_run_dir("explore")
+    if (
+        req.resume
+        and not (Path(out) / mapio.MAP_FILE).exists()
+        and not (Path(out) / mapio.JOURNAL_FILE).exists()
+    ):
+        raise UserError(f"nothing to resume in {out}: no map or journal there")
+    run = RunFolder(
+        Path(out),
+        "explore",
+        profile,
+        {k: str(v) for k, v in req.__dict__.items() if k != "profile"},
+        exist_ok=req.resume,
+    )
+    cells = mapio.resume_map(Path(out), grid) if req.resume else ExplorationMap(grid)
+    if req.resume:
+        run.log(f"resumed with {grid.cell_count - cells.unknown_count} classified cells")
+    journal = mapio.Journal(Path(out) / mapio.JOURNAL_FILE, grid)
+    view = LiveView(console)
+    explorer = Explorer(
+        rig,
+        grid,
+        planner,
+        reach,
+        cells=cells,
+        journal=journal.append,
+        observer=view.update,
+        blend=req.blend,
+    )
+    guard = SignalGuard(rig.latch, clock.now_s, on_force_exit=lambda: _force_stop(rig))
+    stopped: str | None = None
+    exit_code = 0
+
+    async def main() -> None:
+        nonlocal stopped, exit_code
+        guard.install()
+        try:
+            async with rig:
+                try:
+                    await explorer.run()
+                except ExploreAborted as e:
+                    stopped = f"{e.reason.value}: {e.detail}"
+                    exit_code = 130 if e.reason is StopReason.OPERATOR else 4
+                    run.log(f"stopped: {stopped}")
+        finally:
+            guard.uninstall()
+
+    try:
+        with view:
+            clock.run(main())
+    finally:
+        journal.close()
+        mapio.save_map(explorer.map, Path(out) / mapio.MAP_FILE)
+        run.write_forces(rig.samples)
+        run.write_trajectory(rig.executor.trajectory)
+    mapio.export_octomap(explorer.map, Path(out) / "map.bt")
+    mapio.export_ply(explorer.map, Path(out) / "map.ply")
+    r = explorer.result
+    summary = {
+        **base_summary,
+        "cells": explorer.map.counts_by_name(),
+        "moves": r.moves + r.bumps,
+        "free_moves": r.moves,
+        "bumps": r.bumps,
+        "transits": r.transits,
+        "grid_path_m": r.grid_path_m,
+        "tool_path_m": rig.executor.tool_path_m,
+        "contacts": r.contacts,
+        "contacts_outside_target": r.contacts_outside_target,
+        "max_overtravel_m": r.max_overtravel_m,
+        "sim_time_s": r.sim_time_s,
+        "wall_time_s": time.perf_counter() - w0,
+        "deferred_retries": r.deferred_retries,
+        "refusals": len(r.refusals),
+        "map": str(Path(out) / mapio.MAP_FILE),
+        "run_dir": str(out),
+        "stopped": stopped,
+        "exit_code": exit_code,
+    }
+    run.write_summary({**summary, "refusal_details": r.refusals})
+    run.log("finished" if not stopped else f"saved after stop: {stopped}")
+    run.close()
+    return summary
+
+
+def _force_stop(rig: Rig) -> None:
+    try:
+        rig.pacer.zero(rig.clock.now_s())
+        rig.arm.halt()
+        rig.arm.stop()
+    except Exception:  # noqa: BLE001 - last resort on the way out
+        pass
