@@ -34,6 +34,8 @@ app = typer.Typer(
 COMMAND_MODULES = [
     "hapex.cli.pose",
     "hapex.cli.workspace",
+    "hapex.cli.sensor",
+    "hapex.cli.calibrate",
 ]
 
 for _name in COMMAND_MODULES:

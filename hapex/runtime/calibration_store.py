@@ -1,0 +1,45 @@
+"""Calibration files on disk: ``calibration/<sensor serial>.toml`` (the control loop reads it)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from hapex.config import CALIBRATION_DIR
+from hapex.core.calibration import Calibration, calibration_filename
+from hapex.errors import ConfigError
+
+
+def calibration_path(sensor_serial: str, directory: Path = CALIBRATION_DIR) -> Path:
+    return directory / calibration_filename(sensor_serial)
+
+
+def save_calibration(cal: Calibration, path: Path) -> Path:
+    """Write atomically (a crash never leaves half a file); returns the path."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(cal.to_toml())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_calibration(path: Path) -> Calibration:
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError(f"calibration file not found: {path}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"cannot read calibration file {path}: {e}") from None
+    return Calibration.from_toml(text, str(path))
+
+
+def find_calibration(sensor_serial: str, directory: Path = CALIBRATION_DIR) -> Calibration | None:
+    """The sensor's calibration if one was written, else None."""
+    path = calibration_path(sensor_serial, directory)
+    return load_calibration(path) if path.is_file() else None
