@@ -4,13 +4,14 @@ The CAN DAQ carries the serial protocol's bytes in CAN frames: the host's config
 out as an 8-byte frame then a 1-byte frame on the config id (default 0x101); the DAQ's frames
 arrive split over consecutive 8-byte frames on the data id (default 0x100). Concatenating the
 data payloads restores the byte stream, so the decoder (with its checksum and resync) is the
-one the serial transport uses. Receiving runs in python-can's ``Notifier``, which hands every
-message to the event loop thread.
+one the serial transport uses. A reader thread blocks in ``bus.recv`` and hands every data
+payload to the event loop thread; a failing bus ends the stream with DeviceLost.
 """
 
 from __future__ import annotations
 
 import asyncio
+import threading
 from typing import Any
 
 import can
@@ -40,16 +41,39 @@ def open_can_bus(interface: str, channel: str, **kwargs: Any) -> can.BusABC:
         raise DeviceNotFound(f"cannot open CAN {interface}/{channel}: {e}") from None
 
 
-class _Receiver(can.Listener):
-    def __init__(self, owner: CanForceSensor) -> None:
+class _Receiver:
+    """Reads the bus in its own thread; hands data payloads to the event loop thread."""
+
+    def __init__(self, owner: CanForceSensor, bus: can.BusABC, loop: asyncio.AbstractEventLoop):
         self.owner = owner
+        self.bus = bus
+        self.loop = loop
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="optoforce-can-rx", daemon=True)
+        self._thread.start()
 
-    def on_message_received(self, msg: can.Message) -> None:
-        if msg.arbitration_id == self.owner.data_id and not msg.is_error_frame:
-            self.owner._on_bytes(bytes(msg.data))
+    def _run(self) -> None:
+        data_id = self.owner.data_id
+        while not self._stop.is_set():
+            try:
+                msg = self.bus.recv(timeout=0.05)
+            except Exception as e:  # the adapter went away: report once and end
+                if not self._stop.is_set():
+                    lost = DeviceLost(f"{self.owner.port_name}: CAN bus lost ({e})")
+                    self._post(self.owner._on_lost, lost)
+                return
+            if msg is not None and msg.arbitration_id == data_id and not msg.is_error_frame:
+                self._post(self.owner._on_bytes, bytes(msg.data))
 
-    def on_error(self, exc: Exception) -> None:
-        self.owner._on_lost(DeviceLost(f"{self.owner.port_name}: CAN bus lost ({exc})"))
+    def _post(self, fn, arg) -> None:  # type: ignore[no-untyped-def]
+        try:
+            self.loop.call_soon_threadsafe(fn, arg)
+        except RuntimeError:  # loop closed
+            self._stop.set()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=1.0)
 
 
 class CanForceSensor(DaqStream):
@@ -74,7 +98,7 @@ class CanForceSensor(DaqStream):
         self.config_id = config_id
         self.bus_kwargs = bus_kwargs or {}
         self._bus: can.BusABC | None = None
-        self._notifier: can.Notifier | None = None
+        self._receiver: _Receiver | None = None
 
     @property
     def port_name(self) -> str:
@@ -82,9 +106,7 @@ class CanForceSensor(DaqStream):
 
     async def _open_link(self) -> None:
         self._bus = open_can_bus(self.interface, self.channel, **self.bus_kwargs)
-        self._notifier = can.Notifier(
-            self._bus, [_Receiver(self)], timeout=0.05, loop=asyncio.get_running_loop()
-        )
+        self._receiver = _Receiver(self, self._bus, asyncio.get_running_loop())
 
     def _write(self, data: bytes) -> None:
         self._raise_if_lost()
@@ -100,9 +122,9 @@ class CanForceSensor(DaqStream):
             self._raise_if_lost()
 
     async def _close_link(self) -> None:
-        if self._notifier is not None:
-            self._notifier.stop(timeout=1.0)
-            self._notifier = None
+        if self._receiver is not None:
+            self._receiver.stop()
+            self._receiver = None
         if self._bus is not None:
             self._bus.shutdown()
             self._bus = None
