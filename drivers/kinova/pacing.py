@@ -84,9 +84,9 @@ def pacing_stats(
     missed_cycles: int = 0,
 ) -> PacingStats:
     """Jitter statistics of send times (seconds); pure, so it can be fed recorded times."""
-    intervals = [b - a for a, b in zip(send_times_s, send_times_s[1:])]
+    intervals = [b - a for a, b in zip(send_times_s, send_times_s[1:], strict=False)]
     errors = sorted(abs(dt - period_s) for dt in intervals)
-    lateness = sorted(s - d for s, d in zip(send_times_s, deadlines_s))
+    lateness = sorted(s - d for s, d in zip(send_times_s, deadlines_s, strict=False))
     mean = sum(intervals) / len(intervals) if intervals else float("nan")
     return PacingStats(
         sends=len(send_times_s),

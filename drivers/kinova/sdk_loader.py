@@ -227,23 +227,29 @@ def _loaded_path(name: str) -> Path:
     return Path(name)
 
 
-def load_sdk(sdk_dir: str | os.PathLike[str] | None = None,
-             environ: Mapping[str, str] | None = None) -> KinovaSdk:
-    """Load the command layer from ``sdk_dir``, ``$HAPEX_KINOVA_SDK_DIR``, or the loader path."""
+def load_sdk(
+    sdk_dir: str | os.PathLike[str] | None = None,
+    environ: Mapping[str, str] | None = None,
+    names: tuple[str, ...] = LIBRARY_NAMES,
+) -> KinovaSdk:
+    """Load the command layer from ``sdk_dir``, ``$HAPEX_KINOVA_SDK_DIR``, or the loader path.
+
+    ``names`` are the file names tried in order (the SDK's two names by default).
+    """
     env = os.environ if environ is None else environ
     directory = sdk_dir if sdk_dir is not None else (env.get(SDK_DIR_ENV) or None)
     if directory is not None:
         root = Path(directory)
-        for name in LIBRARY_NAMES:
+        for name in names:
             candidate = root / name
             if candidate.is_file():
                 return KinovaSdk(_open(candidate), candidate)
         where = f"{root} (named by {SDK_DIR_ENV})" if sdk_dir is None else str(root)
         raise SdkLibraryNotFound(
-            f"Kinova SDK not found: neither {' nor '.join(LIBRARY_NAMES)} is in {where}; "
+            f"Kinova SDK not found: neither {' nor '.join(names)} is in {where}; "
             f"point {SDK_DIR_ENV} at the directory holding the SDK's .so files"
         )
-    for name in LIBRARY_NAMES:
+    for name in names:
         try:
             lib = ctypes.CDLL(name)
         except OSError as e:
@@ -256,7 +262,7 @@ def load_sdk(sdk_dir: str | os.PathLike[str] | None = None,
         return KinovaSdk(lib, _loaded_path(name))
     ld_path = env.get("LD_LIBRARY_PATH", "")
     raise SdkLibraryNotFound(
-        f"Kinova SDK not found: the dynamic loader finds neither {' nor '.join(LIBRARY_NAMES)} "
+        f"Kinova SDK not found: the dynamic loader finds neither {' nor '.join(names)} "
         f"(searched LD_LIBRARY_PATH={ld_path or '(unset)'}, the ldconfig cache, /lib, /usr/lib); "
         f"install the Kinova Gen2 SDK and set {SDK_DIR_ENV} to the directory holding its .so "
         "files, or add that directory to LD_LIBRARY_PATH before starting hapex"

@@ -92,7 +92,7 @@ def velocity_point(
     point = TrajectoryPoint()
     point.Position.Type = PositionType.ANGULAR_VELOCITY
     point.Position.HandMode = HandMode.HAND_NOMOVEMENT
-    for name, v in zip(JOINT_FIELDS, qd_rad_s):
+    for name, v in zip(JOINT_FIELDS[:DOF], qd_rad_s, strict=True):
         setattr(point.Position.Actuators, name, math.degrees(v))
     if speed_limits_rad_s is not None:
         s1, s2, s3 = (math.degrees(v) for v in speed_limits_rad_s)
@@ -112,7 +112,7 @@ def pick_device(devices: Sequence[KinovaDevice], serial_number: str = "") -> Kin
             "no Kinova arm found on USB: check that the arm is powered on and plugged in"
         )
     if serial_number:
-        for device, info in zip(devices, infos):
+        for device, info in zip(devices, infos, strict=True):
             if info.serial_number == serial_number.strip():
                 return device
         raise DeviceNotFound(f"no Kinova arm with serial {serial_number} (found: {found})")

@@ -92,7 +92,7 @@ class FakeSdkControl:
         self._lib.FakeKinova_SetInitResult(code)
 
     def set_result(self, function: str, code: int) -> None:
-        """Make ``function`` return ``code`` from now on."""
+        """Make ``function`` return ``code`` from now on (0: behave normally again)."""
         self._lib.FakeKinova_SetResult(function.encode(), code)
 
     def set_positions_deg(self, values: list[float]) -> None:

@@ -362,6 +362,12 @@ void FakeKinova_SetInitResult(int code) {
 
 void FakeKinova_SetResult(const char *function, int code) {
     pthread_mutex_lock(&lock);
+    for (int i = 0; i < n_forced; i++)
+        if (strcmp(forced[i].name, function) == 0) {
+            forced[i].code = code; /* 0 lets the function behave normally again */
+            pthread_mutex_unlock(&lock);
+            return;
+        }
     if (n_forced < MAX_FORCED) {
         snprintf(forced[n_forced].name, sizeof forced[n_forced].name, "%s", function);
         forced[n_forced].code = code;
