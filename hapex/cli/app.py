@@ -34,6 +34,7 @@ app = typer.Typer(
 COMMAND_MODULES = [
     "hapex.cli.pose",
     "hapex.cli.workspace",
+    "hapex.cli.doctor",
 ]
 
 for _name in COMMAND_MODULES:
