@@ -36,6 +36,9 @@ COMMAND_MODULES = [
     "hapex.cli.workspace",
     "hapex.cli.sensor",
     "hapex.cli.calibrate",
+    "hapex.cli.doctor",
+    "hapex.cli.explore",
+    "hapex.cli.jog",
 ]
 
 for _name in COMMAND_MODULES:
