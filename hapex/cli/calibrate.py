@@ -59,7 +59,7 @@ def settings_for(profile: Profile) -> FlowSettings:
 
 
 def _now_utc() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def _previous(serial: str) -> Calibration | None:
@@ -75,13 +75,18 @@ def run_simulated(
     clock = SimClock()
     model = StickLoadModel(profile.tool.stick_mass_kg)
     sensor = SimulatedSensor(
-        model, clock, rate_hz=profile.sensor.rate_hz, noise_n=profile.sensor.noise_n,
-        vibration_n=profile.sensor.vibration_n, seed=seed,
+        model,
+        clock,
+        rate_hz=profile.sensor.rate_hz,
+        noise_n=profile.sensor.noise_n,
+        vibration_n=profile.sensor.vibration_n,
+        seed=seed,
     )
     if false_offset_n:
         sensor.inject_false_offset((0.0, 0.0, false_offset_n))
     source: OrientationSource
     if by_hand:
+
         def turn(R):  # type: ignore[no-untyped-def]
             model.R_base_sensor = R
 
@@ -91,17 +96,26 @@ def run_simulated(
         source = HandOrientationSource(prompt, on_hold=turn, on_compress=compress)
     else:
         source = SimArmOrientationSource(model, clock)
-    _say(f"simulated sensor {sensor.serial_number}: {sensor.rate_hz:g} Hz, noise "
-         f"{sensor.noise_n:g} N, vibration {sensor.vibration_n:g} N, stick "
-         f"{profile.tool.stick_mass_kg:g} kg; orientations by "
-         f"{'hand' if by_hand else 'the simulated rig'}")
+    _say(
+        f"simulated sensor {sensor.serial_number}: {sensor.rate_hz:g} Hz, noise "
+        f"{sensor.noise_n:g} N, vibration {sensor.vibration_n:g} N, stick "
+        f"{profile.tool.stick_mass_kg:g} kg; orientations by "
+        f"{'hand' if by_hand else 'the simulated rig'}"
+    )
     previous = _previous(sensor.serial_number)
 
     async def main() -> FlowResult:
         async with sensor:
             return await run_calibration(
-                sensor, source, clock, sensor.serial_number, settings_for(profile), _say,
-                previous, sensor.report.model, _now_utc(),
+                sensor,
+                source,
+                clock,
+                sensor.serial_number,
+                settings_for(profile),
+                _say,
+                previous,
+                sensor.report.model,
+                _now_utc(),
             )
 
     return clock.run(main())
@@ -111,19 +125,31 @@ def run_hardware(profile: Profile, port: str, prompt: Prompt) -> FlowResult:
     report, report_path = load_sensitivity(None)
     clock = MonotonicClock()
     sensor = sensor_for_port(
-        port, speed=parse_speed(profile.sensor.rate_hz), filter=parse_filter(profile.sensor.filter_hz),
-        report=report, clock=clock,
+        port,
+        speed=parse_speed(profile.sensor.rate_hz),
+        filter=parse_filter(profile.sensor.filter_hz),
+        report=report,
+        clock=clock,
     )
     source = HandOrientationSource(prompt)
 
     async def main() -> FlowResult:
         async with sensor:
             serial = sensor.serial_number or "UNKNOWN"
-            _say(f"sensor {sensor.port_name}: serial {serial}, sensitivity {report.model} "
-                 f"({report_path})")
+            _say(
+                f"sensor {sensor.port_name}: serial {serial}, sensitivity {report.model} "
+                f"({report_path})"
+            )
             return await run_calibration(
-                sensor, source, clock, serial, settings_for(profile), _say, _previous(serial),
-                report.model, _now_utc(),
+                sensor,
+                source,
+                clock,
+                serial,
+                settings_for(profile),
+                _say,
+                _previous(serial),
+                report.model,
+                _now_utc(),
             )
 
     return asyncio.run(main())
@@ -141,9 +167,13 @@ def calibrate_sensor(
     """Guided calibration of the force sensor: tare, noise, stick weight, thresholds."""
     prof = load_profile(profile)
     prompt: Prompt = scripted_prompt if yes else console_prompt
-    _say(f"profile {prof.name} ({prof.source}); contact thresholds "
-         f"{prof.contact.lateral_threshold_n:g} N lateral, {prof.contact.axial_threshold_n:g} N axial")
-    hw_port = port or (prof.drivers.sensor_port if prof.drivers.sensor is not SensorDriver.SIM else "")
+    _say(
+        f"profile {prof.name} ({prof.source}); contact thresholds "
+        f"{prof.contact.lateral_threshold_n:g} N lateral, {prof.contact.axial_threshold_n:g} N axial"
+    )
+    hw_port = port or (
+        prof.drivers.sensor_port if prof.drivers.sensor is not SensorDriver.SIM else ""
+    )
     if prof.drivers.sensor is SensorDriver.OPTOFORCE_CAN and not port:
         hw_port = f"can://{prof.drivers.can_interface}/{prof.drivers.can_channel}"
     if hw_port:

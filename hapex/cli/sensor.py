@@ -82,9 +82,11 @@ async def stream_samples(sensor: DaqStream, count: int | None, raw: bool, as_jso
     await sensor.open()
     n = 0
     try:
-        _log(f"sensor {sensor.port_name}: serial {sensor.serial_number}, "
-             f"{sensor.speed.rate_hz:g} Hz, filter {sensor.filter.cutoff_hz or 'none'} Hz, "
-             f"sensitivity {sensor.report.model}")
+        _log(
+            f"sensor {sensor.port_name}: serial {sensor.serial_number}, "
+            f"{sensor.speed.rate_hz:g} Hz, filter {sensor.filter.cutoff_hz or 'none'} Hz, "
+            f"sensitivity {sensor.report.model}"
+        )
         t0: float | None = None
         async for s in sensor.samples():
             if t0 is None:
@@ -96,9 +98,11 @@ async def stream_samples(sensor: DaqStream, count: int | None, raw: bool, as_jso
     finally:
         st = sensor.stats
         await sensor.close()
-        _log(f"{n} samples; {st.frames_accepted} frames accepted, {st.frames_rejected} rejected "
-             f"by checksum, {st.bytes_rejected} bytes discarded, {st.gaps} counter gaps "
-             f"({st.frames_missing} frames missing)")
+        _log(
+            f"{n} samples; {st.frames_accepted} frames accepted, {st.frames_rejected} rejected "
+            f"by checksum, {st.bytes_rejected} bytes discarded, {st.gaps} counter gaps "
+            f"({st.frames_missing} frames missing)"
+        )
     return n
 
 
@@ -118,7 +122,10 @@ def stream(
     filt = parse_filter(filter_hz)
     report, _ = load_sensitivity(sensitivity)
     sensor = sensor_for_port(
-        port, speed=speed, filter=filt, report=report,
+        port,
+        speed=speed,
+        filter=filt,
+        report=report,
         spy=hex_spy(sys.stderr.write) if spy else None,
     )
     asyncio.run(stream_samples(sensor, count, raw, as_json))

@@ -259,7 +259,9 @@ def detect_confused(
     if expected_rest_n is not None:
         dev = rest - np.asarray(expected_rest_n, dtype=float)
         return ConfusionCheck(
-            bool(np.linalg.norm(dev) > drift_limit_n), _vec(dev), drift_limit_n,
+            bool(np.linalg.norm(dev) > drift_limit_n),
+            _vec(dev),
+            drift_limit_n,
             "the previous calibration",
         )
     excess = max(0.0, float(np.linalg.norm(rest)) - stick_weight_n)
@@ -310,7 +312,9 @@ class Calibration:
 
     def to_toml(self) -> str:
         lines = ["# hapex force-sensor calibration (written by `hapex calibrate-sensor`)."]
-        lines.append("# Frames: offset and noise in the sensor frame, weight in the arm base frame.")
+        lines.append(
+            "# Frames: offset and noise in the sensor frame, weight in the arm base frame."
+        )
         for key, value in asdict(self).items():
             lines.append(f"{key} = {_toml_value(value)}")
         return "\n".join(lines) + "\n"

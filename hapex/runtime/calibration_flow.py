@@ -145,12 +145,17 @@ async def run_calibration(
             noise = noise_floor(rest)
             expected = previous.expected_rest_n(R0) if previous is not None else None
             confusion = detect_confused(
-                noise.mean_n, expected, stick_weight_n=settings.stick_weight_n + settings.preload_allowance_n
+                noise.mean_n,
+                expected,
+                stick_weight_n=settings.stick_weight_n + settings.preload_allowance_n,
             )
             say(
                 "  at rest: mean ({:+.3f}, {:+.3f}, {:+.3f}) N; noise std ({:.3f}, {:.3f}, "
                 "{:.3f}) N; peak lateral {:.3f} N, axial {:.3f} N over {} samples".format(
-                    *noise.mean_n, *noise.std_n, noise.lateral_peak_n, noise.axial_peak_n,
+                    *noise.mean_n,
+                    *noise.std_n,
+                    noise.lateral_peak_n,
+                    noise.axial_peak_n,
                     noise.samples,
                 )
             )
@@ -176,8 +181,12 @@ async def run_calibration(
         "step 3: stick weight {:.3f} N (base frame ({:+.3f}, {:+.3f}, {:+.3f}) N; expected {:.3f} "
         "N from the profile), offset ({:+.3f}, {:+.3f}, {:+.3f}) N; fit residual rms {:.3f} N, "
         "max {:.3f} N".format(
-            fit.weight_n, *fit.weight_base_n, settings.stick_weight_n, *fit.offset_sensor_n,
-            fit.residual_rms_n, fit.residual_max_n,
+            fit.weight_n,
+            *fit.weight_base_n,
+            settings.stick_weight_n,
+            *fit.offset_sensor_n,
+            fit.residual_rms_n,
+            fit.residual_max_n,
         )
     )
     # 4. Thresholds.

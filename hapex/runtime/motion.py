@@ -118,6 +118,7 @@ class MotionExecutor:
         self.measure_delay_s = 0.5 * arm.limits.cycle_period_s
         self.command_lead_s = 1.5 * arm.limits.cycle_period_s
         self._last_qd = np.zeros(6)
+        self._last_q: np.ndarray | None = None
         self.accel_mps2 = accel_mps2
         self.jerk_mps3 = jerk_mps3
         self.trajectory: list[TrajectoryPoint] = []
@@ -136,7 +137,9 @@ class MotionExecutor:
 
     # -- measurement ------------------------------------------------------------------------
     def measured_q(self) -> np.ndarray:
-        return np.asarray(self.arm.read_joint_positions_rad(), dtype=float)
+        q = np.asarray(self.arm.read_joint_positions_rad(), dtype=float)
+        self._last_q = q
+        return q
 
     def tip_m(self, q: np.ndarray | None = None) -> np.ndarray:
         q = self.measured_q() if q is None else q

@@ -23,13 +23,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from drivers.optoforce.sim import SimulatedSensor
 
 from drivers.errors import DriverError, StaleStream
 from drivers.kinova.arm import Arm
 from drivers.kinova.mock import MockArm
 from drivers.kinova.pacer import VelocityPacer
+from drivers.kinova.pacing import PacingThread
 from drivers.optoforce.sensor import ForceSample, ForceSensor
+from drivers.optoforce.sim import SimulatedSensor
 from hapex.config import Profile
 from hapex.core.collision import CollisionScene
 from hapex.core.control import ControllerConfig, StopReason
@@ -103,6 +104,7 @@ class Rig:
         sim: SimWorld | None = None,
         compensate: Compensator = raw_forces,
         controller: ControllerConfig | None = None,
+        threaded_pacing: bool = False,
     ) -> None:
         self.profile = profile
         self.model = model
@@ -111,6 +113,11 @@ class Rig:
         self.clock = clock
         self.sim = sim
         self.pacer = VelocityPacer(arm, stale_after_s=1.5 * profile.motion.control_period_s)
+        # Real hardware: a dedicated thread paces the USB calls (each costs milliseconds and
+        # must not stall the event loop); the simulated rig paces on the simulated clock.
+        self.pacing_thread: PacingThread | None = None
+        if threaded_pacing:
+            self.pacing_thread = PacingThread(self.pacer, arm.limits.cycle_period_s)
         self.latch = StopLatch()
         self.latch.on_trip(self._halt)
         self.monitor = ContactMonitor(profile.contact, self.latch, compensate)
@@ -141,6 +148,8 @@ class Rig:
             jerk_mps3=m.max_jerk_mps3,
         )
         self.samples: list[ForceSample] = []
+        self.tare_s = 0.3
+        self.tare_offset_n: tuple[float, float, float] | None = None
         self.keep_samples = True
         self.fault: BaseException | None = None
         self._tasks: list[asyncio.Task[Any]] = []
@@ -169,6 +178,17 @@ class Rig:
                 self.latch.trip(StopReason.ARM_FAULT, self.clock.now_s(), str(e))
                 return
 
+    async def _pacing_thread_watch(self) -> None:
+        """Surface a failure of the pacing thread as an arm-fault stop."""
+        assert self.pacing_thread is not None
+        while True:
+            await self.clock.sleep(0.05)
+            err = self.pacing_thread.error
+            if err is not None:
+                self.fault = err
+                self.latch.trip(StopReason.ARM_FAULT, self.clock.now_s(), str(err))
+                return
+
     async def _firmware_task(self, mock: MockArm) -> None:
         period = mock.limits.cycle_period_s
         t0 = self.clock.now_s() + FIRMWARE_PHASE_S
@@ -195,12 +215,36 @@ class Rig:
         self.arm.connect()
         self.arm.start()
         await self.sensor.open()
-        self._tasks.append(asyncio.ensure_future(self._pacer_task()))
+        if self.pacing_thread is not None:
+            self.pacing_thread.start()
+            self._tasks.append(asyncio.ensure_future(self._pacing_thread_watch()))
+        else:
+            self._tasks.append(asyncio.ensure_future(self._pacer_task()))
         if self.sim is not None:
             self._tasks.append(asyncio.ensure_future(self._firmware_task(self.sim.mock)))
         self._tasks.append(asyncio.ensure_future(self._sensor_task()))
-        # Let the sensor deliver a first sample before anything moves.
-        await self.clock.sleep(0.05)
+        # Let the sensor deliver samples at rest before anything moves; without a calibration
+        # file, tare on them (valid while the tool keeps its orientation, as exploring does).
+        await self.clock.sleep(self.tare_s)
+        if self.monitor.compensate is raw_forces:
+            self.tare()
+
+    def tare(self) -> tuple[float, float, float]:
+        """Offset = mean reading over the last ``tare_s`` (the arm at rest, nothing touching)."""
+        t_end = self.clock.now_s()
+        recent = [s for s in self.samples if s.t_s >= t_end - self.tare_s]
+        if not recent:
+            return (0.0, 0.0, 0.0)
+        off = tuple(
+            float(np.mean([getattr(s, a) for s in recent])) for a in ("fx_n", "fy_n", "fz_n")
+        )
+        self.tare_offset_n = off  # type: ignore[assignment]
+
+        def compensate(sample: ForceSample) -> tuple[float, float, float]:
+            return (sample.fx_n - off[0], sample.fy_n - off[1], sample.fz_n - off[2])
+
+        self.monitor.compensate = compensate
+        return off  # type: ignore[return-value]
 
     async def stop(self) -> None:
         """Zero velocity, stop streaming, release the arm and the sensor."""
@@ -209,6 +253,8 @@ class Rig:
             self.arm.halt()
         except DriverError:
             pass
+        if self.pacing_thread is not None:
+            self.pacing_thread.stop()
         for t in self._tasks:
             t.cancel()
         for t in self._tasks:

@@ -1,0 +1,69 @@
+"""The rig on real hardware: the arm backend and the DAQ named by the profile.
+
+The arm comes from ``drivers.kinova.registry`` by the profile's driver name (``kinova-usb``;
+``kinova-can`` refuses: no public protocol); with ``--dry-run`` it is wrapped so nothing that
+moves it is sent. The sensor comes from ``drivers.optoforce.ports`` by the profile's port (a
+device path, ``can://...`` or ``sim://...`` for the emulator). Velocity points are paced by a
+dedicated thread. The calibration file named after the sensor's serial number, when there is
+one, removes the offset and the stick's weight from every sample.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drivers.kinova.dryrun import DryRunArm
+from drivers.kinova.registry import create_arm
+from drivers.optoforce.ports import sensor_for_port
+from drivers.optoforce.sensor import ForceSample
+from hapex.config import CALIBRATION_DIR, Profile, SensorDriver
+from hapex.core.calibration import Calibration
+from hapex.core.grid import GridSpec
+from hapex.core.kinematics import ArmModel
+from hapex.errors import UserError
+from hapex.runtime.calibration_store import load_calibration
+from hapex.runtime.clock import Clock
+from hapex.runtime.contact import Compensator, raw_forces
+from hapex.runtime.rig import Rig
+
+
+def calibration_compensator(cal: Calibration, rig_ref: list[Rig]) -> Compensator:
+    """Compensate each sample at the sensor orientation of the latest measured joints."""
+
+    def comp(sample: ForceSample) -> tuple[float, float, float]:
+        rig = rig_ref[0]
+        q = np.asarray(
+            rig.executor._last_q if rig.executor._last_q is not None else rig.executor.measured_q()
+        )
+        R = rig.model.fk_sensor(q)[:3, :3]
+        return cal.compensate(sample, R)
+
+    return comp
+
+
+def build_hardware_rig(
+    profile: Profile, clock: Clock, grid: GridSpec | None, model: ArmModel, dry_run: bool = False
+) -> Rig:
+    d = profile.drivers
+    if d.sensor is SensorDriver.SIM:
+        raise UserError(
+            f"profile {profile.name!r} drives a real arm with the simulated sensor: nothing would "
+            "feel a contact; set [drivers] sensor to optoforce-serial or optoforce-can"
+        )
+    arm = create_arm(d.arm.value, serial_number=d.arm_serial)
+    if dry_run:
+        arm = DryRunArm(arm)
+    port = d.sensor_port
+    if d.sensor is SensorDriver.OPTOFORCE_CAN and not port.startswith("can://"):
+        port = f"can://{d.can_interface}/{d.can_channel}"
+    sensor = sensor_for_port(port, clock=clock)
+    compensate: Compensator = raw_forces
+    rig_ref: list[Rig] = []
+    if d.calibration:
+        path = CALIBRATION_DIR / d.calibration if "/" not in d.calibration else d.calibration
+        compensate = calibration_compensator(load_calibration(path), rig_ref)  # type: ignore[arg-type]
+    rig = Rig(
+        profile, model, arm, sensor, clock, grid=grid, compensate=compensate, threaded_pacing=True
+    )
+    rig_ref.append(rig)
+    return rig
