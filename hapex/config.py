@@ -52,9 +52,16 @@ class DriversConfig:
 
 @dataclass(frozen=True)
 class ArmConfig:
+    """The arm model and its reference configurations (Kinova API angles, degrees)."""
+
     urdf: str = "j2n6s300.urdf"
+    # The factory home position of the JACO2.
     home_deg: tuple[float, ...] = (275.3, 167.6, 57.4, 240.8, 82.8, 75.8)
-    # Margin added around each link's enclosing capsule (collision model), metres.
+    # The ready configuration: the stick near the middle of the grid at the exploring
+    # orientation. It picks the IK branch (elbow up, wrist as here) that the per-cell IK table is
+    # seeded from, so every cell's solution is a continuous deformation of this pose.
+    ready_deg: tuple[float, ...] = (180.0, 200.0, 60.0, 180.0, 120.0, 90.0)
+    # Margin added around each link's and the tool's enclosing capsule (collision model), metres.
     link_margin_m: float = 0.02
 
 
@@ -62,16 +69,23 @@ class ArmConfig:
 class ToolConfig:
     """The sensing tool held in the gripper: handle, sensor, stick.
 
-    The stick leaves the sensor along the tool's z axis. ``sensor_offset_m`` is the distance
-    from the end-effector frame origin to the sensor along the end-effector z axis. The fixed
-    exploring orientation points the stick forward (+x of the base), pitched down by
-    ``pitch_deg`` and turned left by ``yaw_deg``; a tilt keeps exploring moves off the stick's
-    axis so the stick can bend before it bottoms out.
+    Everything lies along the end-effector z axis (out of the hand). The handle spans
+    ``sensor_offset_m - handle_length_m .. sensor_offset_m`` from the end-effector origin; the
+    sensor (a cylinder ``sensor_length_m`` long) is centred at ``sensor_offset_m``; the stick runs
+    from the sensor to the tip, ``stick_length_m`` further out.
+
+    The fixed exploring orientation of the stick (see ``ArmModel.exploring_rotation``):
+    ``R_base_tip = Rz(yaw) * Ry(90 deg + pitch) * Rz(roll)``: with all three zero the stick (tip
+    z) points forward along base +x and the tip x axis points down (base -z); ``pitch_deg`` > 0
+    tips the stick down, ``yaw_deg`` > 0 turns it left, ``roll_deg`` turns the tool about the
+    stick. A tilt keeps exploring moves off the stick's axis so the stick can bend before it
+    bottoms out (thesis, section 6.3).
     """
 
     handle_length_m: float = 0.10
     handle_radius_m: float = 0.03
     sensor_offset_m: float = 0.06
+    sensor_length_m: float = 0.03
     sensor_radius_m: float = 0.025
     stick_length_m: float = 0.30
     stick_radius_m: float = 0.006
@@ -162,6 +176,10 @@ class Profile:
     @property
     def home_rad(self) -> tuple[float, ...]:
         return tuple(math.radians(v) for v in self.arm.home_deg)
+
+    @property
+    def ready_rad(self) -> tuple[float, ...]:
+        return tuple(math.radians(v) for v in self.arm.ready_deg)
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved profile as plain data (for run folders and logs)."""

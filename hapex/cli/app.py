@@ -9,8 +9,12 @@ from __future__ import annotations
 import importlib
 import sys
 
-import click
 import typer
+
+try:  # newer typer carries its own copy of click (no click package installed)
+    from typer._click.exceptions import UsageError
+except ImportError:  # older typer, built on the click package
+    from click.exceptions import UsageError  # type: ignore[no-redef]
 
 from drivers.errors import (
     DeviceBusy,
@@ -54,11 +58,11 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     try:
         result = command.main(args=args, prog_name="hapex", standalone_mode=False)
-    except click.exceptions.Exit as e:
+    except typer.Exit as e:
         return int(e.exit_code or 0)
-    except click.UsageError as e:
+    except UsageError as e:
         return _fail(e.format_message(), 2)
-    except click.Abort:
+    except typer.Abort:
         return _fail("aborted", 130)
     except HapexError as e:
         return _fail(str(e), e.exit_code)

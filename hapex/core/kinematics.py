@@ -1,0 +1,372 @@
+"""Kinematics of the JACO2 holding the sensing stick (Pinocchio).
+
+Frames (all transforms are ``T_base_frame``, 4x4 homogeneous, metres):
+
+- ``base``: the arm base, x forward, y left, z up (the frame of the grid and the worlds);
+- ``end_effector``: the JACO2 end-effector frame (z out of the hand);
+- ``tool_sensor``: the OptoForce sensor, ``tool.sensor_offset_m`` along end-effector z;
+- ``tool_tip``: the stick tip, ``tool.stick_length_m`` further along the same z.
+  Sensor and tip frames have the end-effector orientation: z along the stick, pointing out.
+
+Joint vector ``q`` (6,): the Kinova API angles in radians (no offsets; degrees only at the SDK
+boundary). Joints 1, 4, 5, 6 are continuous: their angles are compared modulo 2 pi. Joints 2 and
+3 are revolute with limits.
+
+One :class:`ArmModel` holds one Pinocchio model and data built once from the profile; every
+query for the same ``q`` reuses one forward-kinematics pass (FK, frame Jacobian and capsules of a
+50 Hz control step cost one pass).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+import pinocchio as pin
+
+from hapex.config import Profile
+from hapex.core.arm_urdf import (
+    collision_cylinders,
+    continuous_joints,
+    pinocchio_xml,
+    profile_urdf_xml,
+    read_urdf,
+)
+from hapex.errors import ConfigError, KinematicsError
+
+ARM_JOINTS = ("joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6")
+EE_FRAME = "end_effector"
+SENSOR_FRAME = "tool_sensor"
+TIP_FRAME = "tool_tip"
+ARM_LINKS = ("link_1", "link_2", "link_3", "link_4", "link_5", "link_6")
+TOOL_LINKS = ("tool_handle", "tool_sensor")
+STICK_LINK = "tool_stick"
+
+TWO_PI = 2.0 * math.pi
+
+
+def wrap_pi(angle_rad: np.ndarray | float) -> np.ndarray:
+    """Angles wrapped into [-pi, pi)."""
+    return (np.asarray(angle_rad, dtype=float) + math.pi) % TWO_PI - math.pi
+
+
+def _rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+class Part(Enum):
+    """Which part of the moving robot a collision capsule belongs to."""
+
+    ARM = "arm"
+    TOOL = "tool"  # handle and sensor
+    STICK = "stick"
+
+
+@dataclass(frozen=True, eq=False)
+class Capsule:
+    """A segment ``a_m``-``b_m`` (base frame, metres) swept by a sphere of ``radius_m``."""
+
+    name: str
+    part: Part
+    a_m: np.ndarray
+    b_m: np.ndarray
+    radius_m: float
+
+
+class IKStatus(Enum):
+    CONVERGED = "converged"
+    NOT_CONVERGED = "ik did not converge"  # target out of reach at this orientation
+    JOINT_LIMITS = "joint limits"  # the solution needs joint 2 or 3 past its limit
+
+
+@dataclass(frozen=True, eq=False)
+class IKResult:
+    """The outcome of :meth:`ArmModel.ik_tip`.
+
+    ``q`` is the final configuration (the solution when converged, else the closest found),
+    continuous joints within pi of the seed. Errors are of the tip frame: position in metres,
+    orientation as a rotation angle in radians.
+    """
+
+    q: np.ndarray
+    converged: bool
+    position_error_m: float
+    orientation_error_rad: float
+    reason: IKStatus
+    iterations: int
+
+
+@dataclass(frozen=True)
+class _CapsuleSpec:
+    name: str
+    part: Part
+    frame_id: int
+    a_link_m: np.ndarray
+    b_link_m: np.ndarray
+    radius_m: float
+
+
+class ArmModel:
+    """The JACO2 + sensing tool kinematic model of one profile. Not thread-safe (one data)."""
+
+    # IK settings: tolerances of the tip pose, and the weight that turns radians of orientation
+    # error into metres (an orientation error of 1 rad counts like 0.2 m of position error).
+    ik_position_tolerance_m = 1.0e-5
+    ik_orientation_tolerance_rad = 1.0e-4
+    ik_orientation_weight_m = 0.2
+    ik_max_iterations = 150
+    ik_max_step_rad = 0.25
+    # Keep joints 2 and 3 this far inside their limits.
+    limit_margin_rad = 1.0e-3
+
+    def __init__(self, urdf_xml: str, profile: Profile) -> None:
+        self.profile = profile
+        self.urdf_xml = urdf_xml
+        try:
+            self._model = pin.buildModelFromXML(pinocchio_xml(urdf_xml))
+        except (RuntimeError, ValueError) as e:
+            raise ConfigError(f"cannot build the arm model: {e}") from None
+        self._data = self._model.createData()
+        names = tuple(self._model.names[1:])
+        if names != ARM_JOINTS or self._model.nq != 6:
+            raise ConfigError(f"arm model must have joints {ARM_JOINTS}, has {names}")
+        self.nq = 6
+        cont = set(continuous_joints(urdf_xml))
+        self.continuous = tuple(n in cont for n in ARM_JOINTS)
+        self._cont_mask = np.array(self.continuous)
+        lo = np.array(self._model.lowerPositionLimit, dtype=float)
+        hi = np.array(self._model.upperPositionLimit, dtype=float)
+        self.lower_rad = np.where(self._cont_mask, -np.inf, lo)
+        self.upper_rad = np.where(self._cont_mask, np.inf, hi)
+        self.velocity_limit_rad_s = np.array(self._model.velocityLimit, dtype=float)
+        self._lo_in = np.where(self._cont_mask, -np.inf, lo + self.limit_margin_rad)
+        self._hi_in = np.where(self._cont_mask, np.inf, hi - self.limit_margin_rad)
+
+        self._ee_id = self._frame_id(EE_FRAME)
+        self._sensor_id = self._frame_id(SENSOR_FRAME)
+        self._tip_id = self._frame_id(TIP_FRAME)
+        self._capsules = self._capsule_specs()
+        self._q_cached: np.ndarray | None = None
+        self._jac_valid = False
+
+        tool = profile.tool
+        self._R_explore = (
+            _rot_z(math.radians(tool.yaw_deg))
+            @ _rot_y(math.pi / 2.0 + math.radians(tool.pitch_deg))
+            @ _rot_z(math.radians(tool.roll_deg))
+        )
+        self._body = (np.array(profile.body.min_m, float), np.array(profile.body.max_m, float))
+
+    @classmethod
+    def from_profile(cls, profile: Profile) -> ArmModel:
+        """Build the model of ``profile``: its URDF with the profile's tool and body."""
+        xml = read_urdf(profile.urdf_path)
+        return cls(profile_urdf_xml(xml, profile.tool, profile.body), profile)
+
+    # ------------------------------------------------------------------ set-up helpers
+
+    def _frame_id(self, name: str) -> int:
+        if not self._model.existFrame(name):
+            raise ConfigError(f"arm model has no frame {name!r}")
+        return int(self._model.getFrameId(name))
+
+    def _capsule_specs(self) -> tuple[_CapsuleSpec, ...]:
+        margin = self.profile.arm.link_margin_m
+        specs = []
+        for cyl in collision_cylinders(self.urdf_xml):
+            if cyl.link in ARM_LINKS:
+                part, extra = Part.ARM, margin
+            elif cyl.link in TOOL_LINKS:
+                part, extra = Part.TOOL, margin
+            elif cyl.link == STICK_LINK:
+                part, extra = Part.STICK, 0.0
+            else:
+                continue  # the fixed base link and the body are not moving parts
+            a, b = cyl.endpoints_link_m()
+            specs.append(
+                _CapsuleSpec(cyl.link, part, self._frame_id(cyl.link), a, b, cyl.radius_m + extra)
+            )
+        if not any(s.part is Part.STICK for s in specs):
+            raise ConfigError("arm model has no stick collision cylinder")
+        return tuple(specs)
+
+    # ------------------------------------------------------------------ forward kinematics
+
+    def _check_q(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        if q.shape != (6,):
+            raise KinematicsError(f"expected 6 joint angles, got shape {q.shape}")
+        return q
+
+    def _update(self, q: np.ndarray, jacobian: bool = False) -> None:
+        """One FK pass for ``q`` (with joint Jacobians if asked), cached until ``q`` changes."""
+        cached = self._q_cached
+        if cached is not None and np.array_equal(cached, q):
+            if self._jac_valid or not jacobian:
+                return
+        if jacobian:
+            pin.computeJointJacobians(self._model, self._data, q)
+        else:
+            pin.forwardKinematics(self._model, self._data, q)
+        pin.updateFramePlacements(self._model, self._data)
+        self._q_cached = q.copy()
+        self._jac_valid = jacobian
+
+    def _pose(self, frame_id: int, q: np.ndarray) -> np.ndarray:
+        q = self._check_q(q)
+        self._update(q)
+        return np.array(self._data.oMf[frame_id].homogeneous)
+
+    def fk_ee(self, q: np.ndarray) -> np.ndarray:
+        """``T_base_end_effector`` (4x4) at joint angles ``q`` (rad)."""
+        return self._pose(self._ee_id, q)
+
+    def fk_sensor(self, q: np.ndarray) -> np.ndarray:
+        """``T_base_tool_sensor`` (4x4)."""
+        return self._pose(self._sensor_id, q)
+
+    def fk_tip(self, q: np.ndarray) -> np.ndarray:
+        """``T_base_tool_tip`` (4x4): the stick tip, z along the stick pointing out."""
+        return self._pose(self._tip_id, q)
+
+    def tip_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """6x6 Jacobian of the tip: rows (vx, vy, vz, wx, wy, wz) of the tip point, expressed
+        in base-frame axes (Pinocchio LOCAL_WORLD_ALIGNED); m/rad and rad/rad."""
+        q = self._check_q(q)
+        self._update(q, jacobian=True)
+        return np.array(
+            pin.getFrameJacobian(
+                self._model, self._data, self._tip_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            )
+        )
+
+    def collision_capsules(self, q: np.ndarray) -> list[Capsule]:
+        """Capsules (base frame) enclosing links 1-6 (hand included) and the tool handle and
+        sensor, each with the profile's ``link_margin_m``, and the stick (its own radius, no
+        margin: the stick is what touches). The fixed base link is left out (it never moves;
+        the body box stands for everything below it)."""
+        q = self._check_q(q)
+        self._update(q)
+        out = []
+        for s in self._capsules:
+            M = self._data.oMf[s.frame_id]
+            R, p = M.rotation, M.translation
+            out.append(Capsule(s.name, s.part, R @ s.a_link_m + p, R @ s.b_link_m + p, s.radius_m))
+        return out
+
+    def body_exempt_capsules(self) -> tuple[str, ...]:
+        """Capsules that may be skipped against the body box: link_1 only turns about the
+        vertical axis on top of the base, above the body, so it can never reach the body."""
+        return ("link_1",)
+
+    def body_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(min_m, max_m)`` of the robot body box in the base frame."""
+        return self._body[0].copy(), self._body[1].copy()
+
+    # ------------------------------------------------------------------ joint space
+
+    def joint_delta(self, q_from: np.ndarray, q_to: np.ndarray) -> np.ndarray:
+        """``q_to - q_from`` per joint, continuous joints by the shortest way (within pi)."""
+        d = np.asarray(q_to, float) - np.asarray(q_from, float)
+        return np.where(self._cont_mask, wrap_pi(d), d)
+
+    def within_limits(self, q: np.ndarray) -> bool:
+        q = np.asarray(q, float)
+        return bool(np.all(q >= self.lower_rad) and np.all(q <= self.upper_rad))
+
+    # ------------------------------------------------------------------ inverse kinematics
+
+    def exploring_rotation(self) -> np.ndarray:
+        """``R_base_tip`` at the profile's fixed tool orientation.
+
+        ``R = Rz(yaw) Ry(90 deg + pitch) Rz(roll)`` (angles from ``[tool]``): at zero angles the
+        stick (tip z) points along base +x and tip x points down (base -z); positive
+        ``pitch_deg`` tips the stick down, positive ``yaw_deg`` turns it left (towards +y),
+        ``roll_deg`` turns the tool about the stick.
+        """
+        return self._R_explore.copy()
+
+    def _tip_error(self, q: np.ndarray, p_target: np.ndarray, R_target: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """(position error, orientation error): world-frame vectors that move the tip onto the
+        target: ``p_target - p`` and ``log(R_target R^T)`` (rad)."""
+        self._update(q, jacobian=True)
+        M = self._data.oMf[self._tip_id]
+        return p_target - M.translation, pin.log3(R_target @ M.rotation.T)
+
+    def ik_tip(
+        self,
+        p_base_m: np.ndarray,
+        q_seed: np.ndarray,
+        rotation: np.ndarray | None = None,
+    ) -> IKResult:
+        """Joint angles that put the stick tip at ``p_base_m`` with orientation ``rotation``
+        (default: :meth:`exploring_rotation`), starting from ``q_seed``.
+
+        Levenberg-Marquardt damped least squares on the weighted 6D tip error, with the
+        damping growing with the squared error (Sugihara 2011) so it converges fast near a
+        solution and stays well-behaved near singularities and out of reach. Steps are capped
+        at ``ik_max_step_rad`` so the solution stays on the seed's branch: neighbouring targets
+        give neighbouring solutions. Joints 2 and 3 are clamped inside their limits at every
+        step; continuous joints in the result lie within pi of the seed. Deterministic.
+        """
+        p_target = np.asarray(p_base_m, dtype=float).reshape(3)
+        R_target = self._R_explore if rotation is None else np.asarray(rotation, dtype=float)
+        seed = self._check_q(q_seed)
+        q = np.clip(seed.copy(), self._lo_in, self._hi_in)
+        w = self.ik_orientation_weight_m
+        W = np.array([1.0, 1.0, 1.0, w, w, w])
+        tol_p, tol_r = self.ik_position_tolerance_m, self.ik_orientation_tolerance_rad
+        best_q, best_cost = q.copy(), math.inf
+        best_errs = (math.inf, math.inf)
+        stall = 0
+        it = 0
+        for it in range(1, self.ik_max_iterations + 1):  # noqa: B007
+            e_p, e_r = self._tip_error(q, p_target, R_target)
+            ep, er = float(np.linalg.norm(e_p)), float(np.linalg.norm(e_r))
+            cost = ep * ep + (w * er) ** 2
+            if cost < best_cost * (1.0 - 1e-3):
+                stall = 0
+            else:
+                stall += 1
+            if cost < best_cost:
+                best_q, best_cost, best_errs = q.copy(), cost, (ep, er)
+            if ep < tol_p and er < tol_r:
+                break
+            if stall > 20:
+                break
+            J = pin.getFrameJacobian(
+                self._model, self._data, self._tip_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            )
+            Jw = J * W[:, None]
+            e = np.concatenate((e_p, e_r)) * W
+            lam = 0.5 * cost + 1e-6
+            dq = np.linalg.solve(Jw.T @ Jw + lam * np.eye(6), Jw.T @ e)
+            step = float(np.max(np.abs(dq)))
+            if step > self.ik_max_step_rad:
+                dq *= self.ik_max_step_rad / step
+            q = np.clip(q + dq, self._lo_in, self._hi_in)
+        q_out = np.where(self._cont_mask, seed + wrap_pi(best_q - seed), best_q)
+        ep, er = best_errs
+        converged = ep < tol_p and er < tol_r
+        if converged:
+            reason = IKStatus.CONVERGED
+        else:
+            at_limit = (np.abs(best_q - self._lo_in) < 1e-6) | (np.abs(best_q - self._hi_in) < 1e-6)
+            reason = IKStatus.JOINT_LIMITS if bool(np.any(at_limit)) else IKStatus.NOT_CONVERGED
+        return IKResult(
+            q=q_out,
+            converged=converged,
+            position_error_m=ep,
+            orientation_error_rad=er,
+            reason=reason,
+            iterations=it,
+        )
