@@ -29,11 +29,18 @@ def test_thesis_placement_centres_and_indices():
     assert len(list(g.neighbours6((4, 4, 2)))) == 6
 
 
-def test_benchmark_world_occupies_the_expected_thesis_cells():
+@pytest.mark.parametrize(
+    "world_name, grid",
+    [
+        ("thesis-benchmark", GridSpec.placed((10, 10, 6), 0.1, first_layer_x_m=0.5, bottom_z_m=0.1)),
+        ("benchmark", GridSpec.placed((10, 10, 6), 0.06, first_layer_x_m=0.6, bottom_z_m=-0.1)),
+    ],
+)
+def test_benchmark_worlds_occupy_the_thesis_cells(world_name, grid):
     from hapex.core.world import load_world
 
-    world = load_world("benchmark")
-    g = GridSpec.placed((10, 10, 6), 0.1, first_layer_x_m=0.5, bottom_z_m=0.1)
+    world = load_world(world_name)
+    g = grid
     occupied = {i for i in g.indices() if world.occupies(*g.cell_bounds_m(i))}
     assert (4, 0, 1) in occupied and (4, 2, 3) in occupied
     assert (4, 3, 1) not in occupied and (4, 4, 1) not in occupied  # the gap
