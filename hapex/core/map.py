@@ -1,0 +1,237 @@
+"""The exploration map: what is known of every cell of a :class:`GridSpec`, and why.
+
+Every cell holds a :class:`CellState`. A cell that was not reached (``out_of_reach`` or
+``blocked``) also holds a :class:`Reason` saying why; ``free`` and ``occupied`` cells hold none
+(they were reached: the stick entered them, or touched what fills them).
+
+Rules the map enforces (it raises :class:`MapConflict` otherwise):
+
+- a classification is final: a classified cell may be classified again only with the same
+  state and reason (a no-op, so replaying a journal is idempotent); ``free`` never becomes
+  ``occupied`` or the other way round;
+- the reason must fit the state (see :data:`REASONS_FOR`).
+
+*Blocked* is defined once, here (:meth:`ExplorationMap.enclosed_cells`): an unknown cell is
+enclosed when no chain of face-neighbour steps leads to it from a known-free cell (or from an
+``entry`` cell the caller knows can be approached from outside the grid) through cells that
+are unknown and in reach. Such a cell is surrounded by occupied cells, out-of-reach cells and
+the grid boundary, so the stick cannot get to it through free space. Cells that *could* still be
+approached are never reported blocked.
+
+Pure: no I/O (the journal and the file format live in :mod:`hapex.mapio`).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from enum import Enum
+
+from hapex.core.grid import CellState, GridSpec, Index
+from hapex.errors import HapexError
+
+
+class MapConflict(HapexError):
+    """A classification contradicts what the map already holds (a sensing or logic fault)."""
+
+
+class Reason(str, Enum):
+    """Why a cell was not reached. The value is what the map file stores."""
+
+    # out_of_reach
+    NO_IK = "no_ik"
+    ARM_COLLISION = "arm_collision"
+    # blocked
+    ENCLOSED = "enclosed"
+    NO_SAFE_APPROACH = "no_safe_approach"
+
+    @property
+    def description(self) -> str:
+        return _DESCRIPTIONS[self]
+
+
+_DESCRIPTIONS = {
+    Reason.NO_IK: "the arm cannot put the stick tip at the cell centre with the tool orientation",
+    Reason.ARM_COLLISION: "every arm pose reaching the cell collides with the robot or known cells",
+    Reason.ENCLOSED: "enclosed by occupied or out-of-reach cells: no approach through free space",
+    Reason.NO_SAFE_APPROACH: "the motion layer found no collision-free approach from free space",
+}
+
+#: The reasons each state accepts; ``None`` means "no reason" (the cell was reached).
+REASONS_FOR: dict[CellState, frozenset[Reason | None]] = {
+    CellState.FREE: frozenset({None}),
+    CellState.OCCUPIED: frozenset({None}),
+    CellState.OUT_OF_REACH: frozenset({Reason.NO_IK, Reason.ARM_COLLISION}),
+    CellState.BLOCKED: frozenset({Reason.ENCLOSED, Reason.NO_SAFE_APPROACH}),
+}
+
+#: States that stop the stick (a cell in one of them is never entered).
+IMPASSABLE = frozenset({CellState.OCCUPIED, CellState.OUT_OF_REACH, CellState.BLOCKED})
+
+
+@dataclass(frozen=True)
+class Classification:
+    """One learned fact: cell ``index`` is ``state`` (for ``reason`` when not reached)."""
+
+    index: Index
+    state: CellState
+    reason: Reason | None = None
+
+
+class ExplorationMap:
+    """State (and reason) per cell of ``grid``; every cell starts unknown."""
+
+    def __init__(self, grid: GridSpec) -> None:
+        self.grid = grid
+        self._state: dict[Index, CellState] = dict.fromkeys(grid.indices(), CellState.UNKNOWN)
+        self._reason: dict[Index, Reason] = {}
+        self._counts: dict[CellState, int] = dict.fromkeys(CellState, 0)
+        self._counts[CellState.UNKNOWN] = grid.cell_count
+        self._order: list[Classification] = []
+
+    # -- queries ---------------------------------------------------------------------------
+
+    def _check(self, index: Index) -> None:
+        if index not in self._state:
+            raise IndexError(f"cell {index} is outside the grid {self.grid.format_shape()}")
+
+    def state(self, index: Index) -> CellState:
+        self._check(index)
+        return self._state[index]
+
+    def reason(self, index: Index) -> Reason | None:
+        self._check(index)
+        return self._reason.get(index)
+
+    def is_free(self, index: Index) -> bool:
+        return self._state.get(index) is CellState.FREE
+
+    def is_unknown(self, index: Index) -> bool:
+        return self._state.get(index) is CellState.UNKNOWN
+
+    def counts(self) -> dict[CellState, int]:
+        """Number of cells per state (every state present, zero included)."""
+        return dict(self._counts)
+
+    def counts_by_name(self) -> dict[str, int]:
+        return {s.value: n for s, n in self._counts.items()}
+
+    @property
+    def unknown_count(self) -> int:
+        return self._counts[CellState.UNKNOWN]
+
+    @property
+    def is_complete(self) -> bool:
+        return self._counts[CellState.UNKNOWN] == 0
+
+    def cells(self, state: CellState | None = None) -> Iterator[Index]:
+        """Indices (depth-major order), all of them or those in ``state``."""
+        for index, s in self._state.items():
+            if state is None or s is state:
+                yield index
+
+    def items(self) -> Iterator[tuple[Index, CellState, Reason | None]]:
+        """``(index, state, reason)`` for every cell, depth-major order."""
+        for index, s in self._state.items():
+            yield index, s, self._reason.get(index)
+
+    def layer(self, d: int) -> Iterator[Index]:
+        """The indices of vertical layer ``d`` (``d = 0`` is nearest the robot)."""
+        w_n, h_n, _ = self.grid.shape
+        for h in range(h_n):
+            for w in range(w_n):
+                yield (w, h, d)
+
+    def history(self) -> tuple[Classification, ...]:
+        """Every classification that changed the map, in the order it was made."""
+        return tuple(self._order)
+
+    # -- updates ---------------------------------------------------------------------------
+
+    def classify(
+        self, index: Index, state: CellState, reason: Reason | None = None
+    ) -> Classification | None:
+        """Record that ``index`` is ``state``; return the change, or None when already known.
+
+        Raises :class:`MapConflict` when the cell already holds a different classification or
+        the reason does not fit the state, and :class:`ValueError` for ``UNKNOWN``.
+        """
+        self._check(index)
+        if state is CellState.UNKNOWN:
+            raise ValueError("a cell cannot be classified as unknown")
+        if reason not in REASONS_FOR[state]:
+            wanted = sorted(r.value if r else "none" for r in REASONS_FOR[state])
+            got = reason.value if reason else "none"
+            raise MapConflict(
+                f"cell {index}: reason {got!r} does not fit state {state.value!r} "
+                f"(expected {', '.join(wanted)})"
+            )
+        old = self._state[index]
+        if old is not CellState.UNKNOWN:
+            if old is state and self._reason.get(index) is reason:
+                return None
+            old_reason = self._reason.get(index)
+            old_txt = old.value + (f" ({old_reason.value})" if old_reason else "")
+            new_txt = state.value + (f" ({reason.value})" if reason else "")
+            raise MapConflict(f"cell {index} is already {old_txt}; refusing to make it {new_txt}")
+        self._state[index] = state
+        if reason is not None:
+            self._reason[index] = reason
+        self._counts[CellState.UNKNOWN] -= 1
+        self._counts[state] += 1
+        change = Classification(index, state, reason)
+        self._order.append(change)
+        return change
+
+    def apply(self, change: Classification) -> Classification | None:
+        return self.classify(change.index, change.state, change.reason)
+
+    # -- reachability ----------------------------------------------------------------------
+
+    def approachable_unknown(self, entry: Iterable[Index] = ()) -> set[Index]:
+        """Unknown cells reachable from known-free space through unknown cells.
+
+        The flood starts at every unknown face neighbour of a free cell, and at every unknown
+        cell of ``entry`` (cells the caller knows can be entered from outside the grid), and
+        spreads through unknown cells only (never through occupied, out-of-reach or blocked).
+        """
+        seeds: list[Index] = [i for i in entry if self.is_unknown(i)]
+        for index in self.cells(CellState.FREE):
+            seeds.extend(n for n in self.grid.neighbours6(index) if self.is_unknown(n))
+        seen = set(seeds)
+        queue = deque(seeds)
+        while queue:
+            cur = queue.popleft()
+            for n in self.grid.neighbours6(cur):
+                if n not in seen and self.is_unknown(n):
+                    seen.add(n)
+                    queue.append(n)
+        return seen
+
+    def enclosed_cells(self, entry: Iterable[Index] = ()) -> set[Index]:
+        """Unknown cells that cannot be approached through free space (see module doc)."""
+        reachable = self.approachable_unknown(entry)
+        return {i for i in self.cells(CellState.UNKNOWN) if i not in reachable}
+
+    def mark_enclosed(self, entry: Iterable[Index] = ()) -> list[Classification]:
+        """Classify every enclosed unknown cell ``blocked`` (reason ``enclosed``)."""
+        changes = []
+        for index in sorted(self.enclosed_cells(entry), key=lambda i: (i[2], i[1], i[0])):
+            change = self.classify(index, CellState.BLOCKED, Reason.ENCLOSED)
+            if change is not None:
+                changes.append(change)
+        return changes
+
+    def mark_out_of_reach(
+        self, in_reach: Iterable[Index], reason: Reason = Reason.NO_IK
+    ) -> list[Classification]:
+        """Classify every unknown cell not in ``in_reach`` as ``out_of_reach``."""
+        reach = set(in_reach)
+        changes = []
+        for index in list(self.cells(CellState.UNKNOWN)):
+            if index not in reach:
+                change = self.classify(index, CellState.OUT_OF_REACH, reason)
+                if change is not None:
+                    changes.append(change)
+        return changes
