@@ -116,9 +116,9 @@ class GridConfig:
 @dataclass(frozen=True)
 class MotionConfig:
     probe_speed_mps: float = 0.10
-    transit_speed_mps: float = 0.15
-    max_accel_mps2: float = 0.5
-    max_jerk_mps3: float = 4.0
+    transit_speed_mps: float = 0.20  # the JACO2 Cartesian speed limit
+    max_accel_mps2: float = 0.64  # the JACO2 Cartesian acceleration limit
+    max_jerk_mps3: float = 10.0
     control_period_s: float = 0.02
     stream_period_s: float = 0.01
     position_gain_per_s: float = 5.0

@@ -12,6 +12,7 @@ because python-fcl hands new wrapper objects to callbacks.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass
 from enum import Enum
@@ -66,18 +67,19 @@ def _obstacle_name(ob: Index | str) -> str:
 
 
 def _rotation_z_to(direction: np.ndarray) -> np.ndarray:
-    """A rotation taking the local z axis to the unit vector ``direction``."""
-    z = np.array([0.0, 0.0, 1.0])
-    d = direction
-    c = float(np.dot(z, d))
-    if c > 1.0 - 1e-12:
-        return np.eye(3)
-    if c < -1.0 + 1e-12:
+    """A rotation taking the local z axis to the unit vector ``direction`` (closed-form
+    Rodrigues for the axis z x d; plain floats, as this runs for every capsule every step)."""
+    dx, dy, dz = float(direction[0]), float(direction[1]), float(direction[2])
+    if dz < -1.0 + 1e-12:
         return np.diag([1.0, -1.0, -1.0])
-    v = np.cross(z, d)
-    s2 = float(np.dot(v, v))
-    vx = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-    return np.eye(3) + vx + vx @ vx * ((1.0 - c) / s2)
+    k = 1.0 / (1.0 + dz)
+    return np.array(
+        [
+            [1.0 - dx * dx * k, -dx * dy * k, dx],
+            [-dx * dy * k, 1.0 - dy * dy * k, dy],
+            [-dx, -dy, dz],
+        ]
+    )
 
 
 class CollisionScene:
@@ -153,7 +155,7 @@ class CollisionScene:
         a = np.asarray(cap.a_m, dtype=float)
         b = np.asarray(cap.b_m, dtype=float)
         axis = b - a
-        length = float(np.linalg.norm(axis))
+        length = math.sqrt(float(axis[0]) ** 2 + float(axis[1]) ** 2 + float(axis[2]) ** 2)
         key = (cap.name, round(length, 6), float(cap.radius_m))
         obj = self._capsule_geoms.get(key)
         rot = _rotation_z_to(axis / length) if length > 1e-9 else np.eye(3)
@@ -169,6 +171,35 @@ class CollisionScene:
         else:
             obj.setTransform(tf)
         return obj
+
+    def _near_obstacle_cell(self, cap: CapsuleLike) -> bool:
+        """Cheap pre-filter: is any obstacle cell within the capsule's bounding box?"""
+        g = self.grid
+        assert g is not None
+        r = float(cap.radius_m)
+        s = g.cell_size_m
+        ox, oy, oz = g.origin_m
+        a, b = cap.a_m, cap.b_m
+        lo_x, hi_x = min(a[0], b[0]) - r, max(a[0], b[0]) + r
+        lo_y, hi_y = min(a[1], b[1]) - r, max(a[1], b[1]) + r
+        lo_z, hi_z = min(a[2], b[2]) - r, max(a[2], b[2]) + r
+        sw, sh, sd = g.shape
+        d0, d1 = max(0, int((lo_x - ox) // s)), min(sd - 1, int((hi_x - ox) // s))
+        w0, w1 = max(0, int((lo_y - oy) // s)), min(sw - 1, int((hi_y - oy) // s))
+        h0, h1 = max(0, int((lo_z - oz) // s)), min(sh - 1, int((hi_z - oz) // s))
+        if d0 > d1 or w0 > w1 or h0 > h1:
+            return False
+        blocked = self._blocked
+        if (w1 - w0 + 1) * (h1 - h0 + 1) * (d1 - d0 + 1) > len(blocked):
+            return any(
+                w0 <= w <= w1 and h0 <= h <= h1 and d0 <= d <= d1 for (w, h, d) in blocked
+            )
+        return any(
+            (w, h, d) in blocked
+            for d in range(d0, d1 + 1)
+            for h in range(h0, h1 + 1)
+            for w in range(w0, w1 + 1)
+        )
 
     def _cell_of(self, translation: np.ndarray) -> Index | None:
         if self.grid is None:
@@ -214,7 +245,7 @@ class CollisionScene:
         for cap in capsules:
             obj = self._capsule_object(cap)
             found.clear()
-            if self._cell_objects:
+            if self._cell_objects and self._near_obstacle_cell(cap):
                 self._cells_manager.collide(obj, fcl.CollisionData(request=self._request), on_cell)
             is_stick = _part_name(cap) in self._stick_parts
             for idx in found:

@@ -82,7 +82,9 @@ class GridSpec:
         return w * h * d
 
     def contains(self, index: Index) -> bool:
-        return all(0 <= i < n for i, n in zip(index, self.shape))
+        w, h, d = index
+        sw, sh, sd = self.shape
+        return 0 <= w < sw and 0 <= h < sh and 0 <= d < sd
 
     def center_m(self, index: Index) -> tuple[float, float, float]:
         """Centre of cell ``(w, h, d)`` in the arm base frame."""
@@ -110,10 +112,19 @@ class GridSpec:
     def neighbours6(self, index: Index) -> Iterator[Index]:
         """The face neighbours of a cell that lie inside the grid."""
         w, h, d = index
-        for dw, dh, dd in ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)):
-            n = (w + dw, h + dh, d + dd)
-            if self.contains(n):
-                yield n
+        sw, sh, sd = self.shape
+        if w + 1 < sw:
+            yield (w + 1, h, d)
+        if w > 0:
+            yield (w - 1, h, d)
+        if h + 1 < sh:
+            yield (w, h + 1, d)
+        if h > 0:
+            yield (w, h - 1, d)
+        if d + 1 < sd:
+            yield (w, h, d + 1)
+        if d > 0:
+            yield (w, h, d - 1)
 
     def cell_bounds_m(
         self, index: Index

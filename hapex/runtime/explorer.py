@@ -186,11 +186,14 @@ class Explorer:
             if not inside:
                 self.result.contacts_outside_target += 1
 
-    async def _retract(self, to_m: np.ndarray) -> None:
-        """Back along the line just travelled to where the move started."""
+    async def _retract(self, to_m: np.ndarray, leaving: frozenset[Index] = frozenset()) -> None:
+        """Back along the line just travelled to where the move started; the stick may still
+        be in the cells it is ``leaving``."""
         self.rig.latch.reset()
         self.status.phase = "retract"
-        out = await self.rig.executor.move_line(to_m, self.retract_speed_mps, MoveKind.RETRACT)
+        out = await self.rig.executor.move_line(
+            to_m, self.retract_speed_mps, MoveKind.RETRACT, leaving
+        )
         self._check_abort(out)
         if not out.reached:
             ev = self.rig.latch.event
@@ -258,13 +261,14 @@ class Explorer:
             self._defer(target, chk.detail)
             return
         chain: list[Index] = [target]
+        passed: list[Index] = []
         prev_cell = launch
 
         def extend(_cur_m: np.ndarray) -> Extension | None:
             if not self.blend or launch is None:
                 return None
             cur = chain[-1]
-            prev = chain[-2] if len(chain) > 1 else prev_cell
+            prev = chain[-2] if len(chain) > 1 else passed[-1] if passed else prev_cell
             hyp_map = copy.deepcopy(self.map)
             hyp_map.classify(cur, CellState.FREE)
             hyp_planner = copy.deepcopy(self.planner)
@@ -292,6 +296,7 @@ class Explorer:
 
         def on_passed(_p: np.ndarray) -> None:
             cell = chain.pop(0)
+            passed.append(cell)
             self.classify(cell, CellState.FREE)
             self.result.moves += 1
             self.status.probes += 1
@@ -328,14 +333,14 @@ class Explorer:
             self.classify(last, CellState.OCCUPIED)
             self.result.bumps += 1
             self._notify(f"contact in {last}: {ev.detail if ev else ''}")
-            await self._retract(last_launch)
+            await self._retract(last_launch, frozenset({last}))
             return
         self._check_abort(out)
         # Refused on the way (predicted collision, singularity): back out, try again later.
         self._defer(
             last, f"probe stopped: {ev.reason.value if ev else '?'} {ev.detail if ev else ''}"
         )
-        await self._retract(last_launch)
+        await self._retract(last_launch, frozenset({last}))
 
     # -- the run ------------------------------------------------------------------------------
     def classify_unreachable(self) -> None:
@@ -347,56 +352,66 @@ class Explorer:
                 idx, CellState.OUT_OF_REACH, _REACH_TO_REASON.get(cell.reason, Reason.NO_IK)
             )
 
+    def front_configuration(self, cell: Index) -> np.ndarray | None:
+        """An arm configuration with the tip in front of ``cell`` that collides with nothing."""
+        q_seed = self.reach.q_of(cell)
+        if q_seed is None:
+            return None
+        ik = self.rig.model.ik_tip(self.front_point(cell), q_seed)
+        if not ik.converged:
+            return None
+        if self.rig.scene is not None:
+            caps = self.rig.model.collision_capsules(ik.q)
+            if self.rig.scene.check_open(caps, ()).collides:
+                return None
+        return ik.q
+
     def entry_cells(self) -> list[Index]:
         """Nearest-layer cells, bottom row first, that can be probed from outside the grid."""
         cells = [i for i in self.grid.indices() if i[2] == 0 and i in self.in_reach]
         return sorted(cells, key=lambda i: (i[1], i[0]))
 
-    async def _go_to_front(self, cell: Index) -> None:
-        """Bring the tip to the free point in front of ``cell``."""
+    async def _go_to_front(self, cell: Index) -> bool:
+        """Bring the tip to the free point in front of ``cell``; False if it has none."""
+        q_front = self.front_configuration(cell)
+        if q_front is None:
+            return False
         front = self.front_point(cell)
-        q_seed = self.reach.q_of(cell)
-        if q_seed is None:
-            raise ExploreAborted(StopReason.TRACKING_ERROR, f"{cell} has no IK")
-        ik = self.rig.model.ik_tip(front, q_seed)
-        if not ik.converged:
-            raise ExploreAborted(
-                StopReason.TRACKING_ERROR, f"cannot reach the point in front of {cell}"
-            )
         ex = self.rig.executor
         q_now = ex.measured_q()
         if float(np.linalg.norm(ex.tip_m(q_now) - front)) < 0.002:
-            return
-        tip_err = float(
-            np.linalg.norm(
-                self.rig.model.fk_tip(q_now)[:3, :3] - self.rig.model.exploring_rotation()
-            )
-        )
-        if tip_err > 0.05:
-            self.status.phase = "to ready pose"
-            self.rig.latch.reset()
-            out = await move_joints(ex, ik.q)
-            self._check_abort(out)
-            if not out.reached:
-                raise ExploreAborted(StopReason.TRACKING_ERROR, "could not reach the ready pose")
-        else:
-            chk = self._precheck(front, frozenset())
-            if not chk.ok:
-                raise ExploreAborted(StopReason.COLLISION_PREDICTED, chk.detail)
+            return True
+        R_err = self.rig.model.fk_tip(q_now)[:3, :3] - self.rig.model.exploring_rotation()
+        chk = self._precheck(front, frozenset()) if float(np.linalg.norm(R_err)) < 0.05 else None
+        self.rig.latch.reset()
+        if chk is not None and chk.ok:
+            self.status.phase = "to the front of the grid"
             out = await self._line(front, self.transit_speed_mps, MoveKind.TRANSIT)
-            self._check_abort(out)
+        else:
+            self.status.phase = "to ready pose"
+            out = await move_joints(ex, q_front)
+        self._check_abort(out)
+        if not out.reached:
+            ev = out.stop
+            self.result.refusals.append(
+                f"front of {cell} not reached: {ev.reason.value + ' ' + ev.detail if ev else ''}"
+            )
+            return False
+        return True
 
     async def _enter(self) -> bool:
         """Get the tip into a free cell of the grid; False when no entry cell is left."""
         for cell in self.entry_cells():
-            if not self.map.is_unknown(cell) or cell in self.deferred:
-                if self.map.is_free(cell):
-                    await self._go_to_front(cell)
+            if self.map.is_free(cell):
+                if await self._go_to_front(cell):
                     await self._line(self.center(cell), self.transit_speed_mps, MoveKind.TRANSIT)
                     self.current = cell
                     return True
                 continue
-            await self._go_to_front(cell)
+            if not self.map.is_unknown(cell) or cell in self.deferred:
+                continue
+            if not await self._go_to_front(cell):
+                continue
             await self._probe(cell, self.front_point(cell), None)
             if self.map.is_free(cell):
                 return True
@@ -426,10 +441,12 @@ class Explorer:
                         if self.map.is_unknown(c) and c not in self.deferred
                     ]
                     if rest:
-                        await self._go_to_front(rest[0])
-                        await self._probe(rest[0], self.front_point(rest[0]), None)
-                        if self.map.is_free(rest[0]):
-                            self.current = rest[0]
+                        if await self._go_to_front(rest[0]):
+                            await self._probe(rest[0], self.front_point(rest[0]), None)
+                            if self.map.is_free(rest[0]):
+                                self.current = rest[0]
+                        if self.map.is_unknown(rest[0]):
+                            self._defer(rest[0], "not enterable from the front")
                         continue
                     break
                 if not await self._transit_to(step):

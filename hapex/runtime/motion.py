@@ -96,7 +96,7 @@ class MotionExecutor:
         period_s: float = 0.02,
         goal_tolerance_m: float = 0.002,
         fine_tolerance_m: float = 0.0005,
-        settle_s: float = 0.2,
+        settle_s: float = 0.06,
         accel_mps2: float = 0.5,
         jerk_mps3: float = 4.0,
     ) -> None:
