@@ -92,11 +92,12 @@ def test_fk_at_factory_home_lands_on_the_pose_the_real_arm_reported(model):
 
 def test_candle_points_the_arm_straight_up(model):
     T = model.fk_ee(np.radians(CANDLE_DEG))
-    # Straight up: the end effector sits above the base at the sum of the vertical lengths
-    # (D1 + D2 + d4b + d5b + d6b of the DH table), tool axis up.
+    # Straight up: the end effector sits above the base at D1 + D2 + D3 + 2 D4 cos(30 deg) + D6
+    # (the two wrist links lean 30 degrees off the vertical), tool axis up.
     assert T[0, 3] == pytest.approx(0.0, abs=1e-3)
     assert abs(T[1, 3]) < 0.07  # the 60-degree wrist and e2 offset it sideways a little
-    assert T[2, 3] == pytest.approx(0.2755 + 0.41 + 0.250082 + 0.085563 + 0.202782, abs=0.02)
+    vertical_m = 0.2755 + 0.41 + 0.2073 + 2 * 0.0741 * math.cos(math.radians(30.0)) + 0.16
+    assert T[2, 3] == pytest.approx(vertical_m, abs=2e-4)
     assert T[:3, 2] == pytest.approx([0.0, 0.0, 1.0], abs=1e-6)
     tip = model.fk_tip(np.radians(CANDLE_DEG))
     stick = model.profile.tool.sensor_offset_m + model.profile.tool.stick_length_m
@@ -129,7 +130,7 @@ def test_tip_jacobian_matches_finite_differences(model):
             T1 = model.fk_tip(q + dq)
             num[:3, i] = (T1[:3, 3] - T0[:3, 3]) / h
             num[3:, i] = pin.log3(T1[:3, :3] @ T0[:3, :3].T) / h
-        assert J == pytest.approx(num, abs=1e-5)
+        assert np.allclose(J, num, atol=1e-5)
 
 
 def test_fk_cache_never_serves_a_stale_pose(model):

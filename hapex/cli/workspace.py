@@ -39,8 +39,9 @@ def reach_summary(reach: ReachMap, model: ArmModel, profile_name: str) -> dict[s
         "in_reach": reach.in_reach_count,
         "out_of_reach": reach.out_of_reach_count,
         "fraction_in_reach": reach.fraction_in_reach,
-        "reasons": {r.value: n for r, n in sorted(reach.reason_counts().items(),
-                                                   key=lambda kv: kv[0].value)},
+        "reasons": {
+            r.value: n for r, n in sorted(reach.reason_counts().items(), key=lambda kv: kv[0].value)
+        },
         "start_cell": list(reach.start_index),
         "max_neighbour_joint_step_deg": math.degrees(reach.max_neighbour_step_rad(model)),
     }

@@ -73,8 +73,9 @@ def _fmt(*values: float) -> str:
     return " ".join(f"{v:.9g}" for v in values)
 
 
-def _set_cylinder(root: ET.Element, link: str, z_center_m: float, radius_m: float,
-                  length_m: float) -> None:
+def _set_cylinder(
+    root: ET.Element, link: str, z_center_m: float, radius_m: float, length_m: float
+) -> None:
     col = _find(root, "link", link).find("collision")
     if col is None:
         raise ConfigError(f"arm model link {link!r} has no collision element")
@@ -128,8 +129,9 @@ def profile_urdf_xml(xml: str, tool: ToolConfig, body: BodyConfig) -> str:
     _set_joint_z(root, "tool_sensor_joint", tool.sensor_offset_m)
     _set_cylinder(root, "tool_sensor", 0.0, tool.sensor_radius_m, tool.sensor_length_m)
     _set_joint_z(root, "tool_stick_joint", 0.0)
-    _set_cylinder(root, "tool_stick", tool.stick_length_m / 2.0, tool.stick_radius_m,
-                  tool.stick_length_m)
+    _set_cylinder(
+        root, "tool_stick", tool.stick_length_m / 2.0, tool.stick_radius_m, tool.stick_length_m
+    )
     _set_joint_z(root, "tool_tip_joint", tool.stick_length_m)
 
     col = _find(root, "link", "robot_body").find("collision")

@@ -209,9 +209,8 @@ class ArmModel:
     def _update(self, q: np.ndarray, jacobian: bool = False) -> None:
         """One FK pass for ``q`` (with joint Jacobians if asked), cached until ``q`` changes."""
         cached = self._q_cached
-        if cached is not None and np.array_equal(cached, q):
-            if self._jac_valid or not jacobian:
-                return
+        if cached is not None and (self._jac_valid or not jacobian) and np.array_equal(cached, q):
+            return
         if jacobian:
             pin.computeJointJacobians(self._model, self._data, q)
         else:
@@ -294,8 +293,9 @@ class ArmModel:
         """
         return self._R_explore.copy()
 
-    def _tip_error(self, q: np.ndarray, p_target: np.ndarray, R_target: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray]:
+    def _tip_error(
+        self, q: np.ndarray, p_target: np.ndarray, R_target: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(position error, orientation error): world-frame vectors that move the tip onto the
         target: ``p_target - p`` and ``log(R_target R^T)`` (rad)."""
         self._update(q, jacobian=True)

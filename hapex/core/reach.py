@@ -139,9 +139,7 @@ class ReachMap:
 
 
 def _body_collision(caps: list[Capsule], box_min: np.ndarray, box_max: np.ndarray) -> bool:
-    return any(
-        segment_box_distance_m(c.a_m, c.b_m, box_min, box_max) < c.radius_m for c in caps
-    )
+    return any(segment_box_distance_m(c.a_m, c.b_m, box_min, box_max) < c.radius_m for c in caps)
 
 
 def _self_collision(model: ArmModel, caps: list[Capsule]) -> bool:
