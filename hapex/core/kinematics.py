@@ -122,7 +122,7 @@ class ArmModel:
     ik_position_tolerance_m = 1.0e-5
     ik_orientation_tolerance_rad = 1.0e-4
     ik_orientation_weight_m = 0.2
-    ik_max_iterations = 150
+    ik_max_iterations = 300  # error evaluations (FK passes), accepted or not
     ik_max_step_rad = 0.25
     # Keep joints 2 and 3 this far inside their limits.
     limit_margin_rad = 1.0e-3
@@ -154,6 +154,10 @@ class ArmModel:
         self._sensor_id = self._frame_id(SENSOR_FRAME)
         self._tip_id = self._frame_id(TIP_FRAME)
         self._capsules = self._capsule_specs()
+        # Homogeneous ends (a, b) of every capsule in its link frame: (n, 2, 4).
+        self._capsule_ends_link = np.array(
+            [[np.append(c.a_link_m, 1.0), np.append(c.b_link_m, 1.0)] for c in self._capsules]
+        )
         self._q_cached: np.ndarray | None = None
         self._jac_valid = False
 
@@ -254,12 +258,13 @@ class ArmModel:
         the body box stands for everything below it)."""
         q = self._check_q(q)
         self._update(q)
-        out = []
-        for s in self._capsules:
-            M = self._data.oMf[s.frame_id]
-            R, p = M.rotation, M.translation
-            out.append(Capsule(s.name, s.part, R @ s.a_link_m + p, R @ s.b_link_m + p, s.radius_m))
-        return out
+        oMf = self._data.oMf
+        H = np.array([oMf[s.frame_id].homogeneous for s in self._capsules])  # (n, 4, 4)
+        ends = np.einsum("nij,nkj->nki", H, self._capsule_ends_link)  # (n, 2, 4)
+        return [
+            Capsule(s.name, s.part, ends[i, 0, :3], ends[i, 1, :3], s.radius_m)
+            for i, s in enumerate(self._capsules)
+        ]
 
     def body_exempt_capsules(self) -> tuple[str, ...]:
         """Capsules that may be skipped against the body box: link_1 only turns about the
@@ -294,13 +299,16 @@ class ArmModel:
         return self._R_explore.copy()
 
     def _tip_error(
-        self, q: np.ndarray, p_target: np.ndarray, R_target: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """(position error, orientation error): world-frame vectors that move the tip onto the
-        target: ``p_target - p`` and ``log(R_target R^T)`` (rad)."""
-        self._update(q, jacobian=True)
+        self, q: np.ndarray, p_target: np.ndarray, R_target: np.ndarray, jacobian: bool
+    ) -> np.ndarray:
+        """The weighted 6D error that moves the tip onto the target, world-frame vectors:
+        ``[p_target - p, w log(R_target R^T)]`` (m, and rad scaled by ``w`` metres)."""
+        self._update(q, jacobian=jacobian)
         M = self._data.oMf[self._tip_id]
-        return p_target - M.translation, pin.log3(R_target @ M.rotation.T)
+        e = np.empty(6)
+        e[:3] = p_target - M.translation
+        e[3:] = self.ik_orientation_weight_m * pin.log3(R_target @ M.rotation.T)
+        return e
 
     def ik_tip(
         self,
@@ -311,56 +319,61 @@ class ArmModel:
         """Joint angles that put the stick tip at ``p_base_m`` with orientation ``rotation``
         (default: :meth:`exploring_rotation`), starting from ``q_seed``.
 
-        Levenberg-Marquardt damped least squares on the weighted 6D tip error, with the
-        damping growing with the squared error (Sugihara 2011) so it converges fast near a
-        solution and stays well-behaved near singularities and out of reach. Steps are capped
-        at ``ik_max_step_rad`` so the solution stays on the seed's branch: neighbouring targets
-        give neighbouring solutions. Joints 2 and 3 are clamped inside their limits at every
-        step; continuous joints in the result lie within pi of the seed. Deterministic.
+        Levenberg-Marquardt on the weighted 6D tip error ``e`` (orientation counted as
+        ``ik_orientation_weight_m`` metres per radian): each step solves
+        ``(J^T J + lambda I) dq = J^T e`` with ``lambda = mu |e|^2 / 2`` (damping that vanishes
+        at the solution, Sugihara 2011) and is taken only if it lowers the error; otherwise
+        ``mu`` grows and the step shrinks towards gradient descent. That keeps it convergent
+        near singularities and lets it stop cleanly at the boundary of the workspace. Steps are
+        capped at ``ik_max_step_rad`` so the solution stays on the seed's branch (neighbouring
+        targets give neighbouring solutions); joints 2 and 3 are clamped inside their limits at
+        every step; continuous joints in the result lie within pi of the seed. Deterministic.
         """
         p_target = np.asarray(p_base_m, dtype=float).reshape(3)
         R_target = self._R_explore if rotation is None else np.asarray(rotation, dtype=float)
         seed = self._check_q(q_seed)
         q = np.clip(seed.copy(), self._lo_in, self._hi_in)
         w = self.ik_orientation_weight_m
-        W = np.array([1.0, 1.0, 1.0, w, w, w])
         tol_p, tol_r = self.ik_position_tolerance_m, self.ik_orientation_tolerance_rad
-        best_q, best_cost = q.copy(), math.inf
-        best_errs = (math.inf, math.inf)
-        stall = 0
-        it = 0
-        for it in range(1, self.ik_max_iterations + 1):  # noqa: B007
-            e_p, e_r = self._tip_error(q, p_target, R_target)
-            ep, er = float(np.linalg.norm(e_p)), float(np.linalg.norm(e_r))
-            cost = ep * ep + (w * er) ** 2
-            if cost < best_cost * (1.0 - 1e-3):
-                stall = 0
-            else:
-                stall += 1
-            if cost < best_cost:
-                best_q, best_cost, best_errs = q.copy(), cost, (ep, er)
-            if ep < tol_p and er < tol_r:
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        eye = np.eye(6)
+        weights = np.array([1.0, 1.0, 1.0, w, w, w])
+        e = self._tip_error(q, p_target, R_target, jacobian=True)
+        cost = float(e @ e)
+        mu = 1.0
+        evaluations = 1
+        while evaluations < self.ik_max_iterations:
+            if np.linalg.norm(e[:3]) < tol_p and np.linalg.norm(e[3:]) < w * tol_r:
                 break
-            if stall > 20:
-                break
-            J = pin.getFrameJacobian(
-                self._model, self._data, self._tip_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-            )
-            Jw = J * W[:, None]
-            e = np.concatenate((e_p, e_r)) * W
-            lam = 0.5 * cost + 1e-6
-            dq = np.linalg.solve(Jw.T @ Jw + lam * np.eye(6), Jw.T @ e)
-            step = float(np.max(np.abs(dq)))
-            if step > self.ik_max_step_rad:
-                dq *= self.ik_max_step_rad / step
-            q = np.clip(q + dq, self._lo_in, self._hi_in)
-        q_out = np.where(self._cont_mask, seed + wrap_pi(best_q - seed), best_q)
-        ep, er = best_errs
+            J = pin.getFrameJacobian(self._model, self._data, self._tip_id, lwa) * weights[:, None]
+            A, g = J.T @ J, J.T @ e
+            improved = False
+            while evaluations < self.ik_max_iterations and mu < 1e12:
+                dq = np.linalg.solve(A + (mu * 0.5 * cost + 1e-12) * eye, g)
+                step = float(np.max(np.abs(dq)))
+                if step > self.ik_max_step_rad:
+                    dq *= self.ik_max_step_rad / step
+                q_new = np.clip(q + dq, self._lo_in, self._hi_in)
+                e_new = self._tip_error(q_new, p_target, R_target, jacobian=False)
+                evaluations += 1
+                cost_new = float(e_new @ e_new)
+                if cost_new < cost:
+                    q, e, cost = q_new, e_new, cost_new
+                    mu = max(mu / 3.0, 1e-3)
+                    improved = True
+                    break
+                mu *= 4.0
+            if not improved:
+                break  # a local minimum of the error: out of reach (or at a joint limit)
+            self._update(q, jacobian=True)
+        ep = float(np.linalg.norm(e[:3]))
+        er = float(np.linalg.norm(e[3:])) / w
+        q_out = np.where(self._cont_mask, seed + wrap_pi(q - seed), q)
         converged = ep < tol_p and er < tol_r
         if converged:
             reason = IKStatus.CONVERGED
         else:
-            at_limit = (np.abs(best_q - self._lo_in) < 1e-6) | (np.abs(best_q - self._hi_in) < 1e-6)
+            at_limit = (np.abs(q - self._lo_in) < 1e-6) | (np.abs(q - self._hi_in) < 1e-6)
             reason = IKStatus.JOINT_LIMITS if bool(np.any(at_limit)) else IKStatus.NOT_CONVERGED
         return IKResult(
             q=q_out,
@@ -368,5 +381,5 @@ class ArmModel:
             position_error_m=ep,
             orientation_error_rad=er,
             reason=reason,
-            iterations=it,
+            iterations=evaluations,
         )
