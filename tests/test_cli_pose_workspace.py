@@ -47,6 +47,16 @@ def test_pose_json_at_factory_home(capsys):
     assert tip == pytest.approx(ee + 0.36 * R[:, 2], abs=1e-9)
 
 
+def test_pose_reports_the_api_euler_xyz_angles_of_the_end_effector(capsys):
+    data = _json(capsys, ["pose", "--joints", HOME, "--json"])
+    a, b, c = data["end_effector_euler_xyz_rad"]
+    ca, sa, cb, sb, cc, sc = np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(c), np.sin(c)
+    rx = np.array([[1, 0, 0], [0, ca, -sa], [0, sa, ca]])
+    ry = np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
+    rz = np.array([[cc, -sc, 0], [sc, cc, 0], [0, 0, 1]])
+    assert np.allclose(rx @ ry @ rz, np.array(data["end_effector_R"]), atol=1e-9)
+
+
 def test_pose_accepts_negative_and_unwrapped_angles(capsys):
     a = _json(capsys, ["pose", "--joints", "-84.7,167.6,57.4,600.8,82.8,75.8", "--json"])
     b = _json(capsys, ["pose", "--joints", HOME, "--json"])

@@ -14,6 +14,19 @@ from hapex.cli.options import DEFAULT_PROFILE, load_profile, parse_floats
 from hapex.core.kinematics import ArmModel
 
 
+def euler_xyz_rad(R: np.ndarray) -> tuple[float, float, float]:
+    """Angles ``(a, b, c)`` with ``R = Rx(a) Ry(b) Rz(c)``: the Kinova API's Cartesian
+    orientation convention (ThetaX, ThetaY, ThetaZ), radians."""
+    b = math.asin(max(-1.0, min(1.0, float(R[0, 2]))))
+    if abs(float(R[0, 2])) < 1.0 - 1e-12:
+        a = math.atan2(-float(R[1, 2]), float(R[2, 2]))
+        c = math.atan2(-float(R[0, 1]), float(R[0, 0]))
+    else:  # gimbal lock: only a + c (or a - c) is defined; put it all in a
+        a = math.atan2(float(R[2, 1]), float(R[1, 1]))
+        c = 0.0
+    return a, b, c
+
+
 def pose_report(model: ArmModel, q_rad: np.ndarray) -> dict[str, object]:
     """The JSON-ready pose of ``q_rad``: frames in the arm base frame, metres."""
     T_ee = model.fk_ee(q_rad)
@@ -23,6 +36,7 @@ def pose_report(model: ArmModel, q_rad: np.ndarray) -> dict[str, object]:
         "joints_deg": [math.degrees(v) for v in q_rad],
         "end_effector_m": [float(v) for v in T_ee[:3, 3]],
         "end_effector_R": [[float(v) for v in row] for row in T_ee[:3, :3]],
+        "end_effector_euler_xyz_rad": list(euler_xyz_rad(T_ee[:3, :3])),
         "tool_sensor_m": [float(v) for v in T_sensor[:3, 3]],
         "tool_tip_m": [float(v) for v in T_tip[:3, 3]],
         "tool_tip_R": [[float(v) for v in row] for row in T_tip[:3, :3]],
@@ -68,6 +82,13 @@ def pose(
         assert isinstance(p, list)
         table.add_row(name, _fmt_vec(p), "\n".join(_fmt_vec(r) for r in rows))
     console.print(table)
+    eul = report["end_effector_euler_xyz_rad"]
+    assert isinstance(eul, list)
+    console.print(
+        "end effector orientation as the Kinova API reports it (Euler XYZ, R = Rx Ry Rz): "
+        + "  ".join(f"{v:+.4f}" for v in eul)
+        + " rad"
+    )
 
 
 def register(app: typer.Typer) -> None:

@@ -159,7 +159,6 @@ class ArmModel:
             [[np.append(c.a_link_m, 1.0), np.append(c.b_link_m, 1.0)] for c in self._capsules]
         )
         self._q_cached: np.ndarray | None = None
-        self._jac_valid = False
 
         tool = profile.tool
         self._R_explore = (
@@ -210,18 +209,16 @@ class ArmModel:
             raise KinematicsError(f"expected 6 joint angles, got shape {q.shape}")
         return q
 
-    def _update(self, q: np.ndarray, jacobian: bool = False) -> None:
-        """One FK pass for ``q`` (with joint Jacobians if asked), cached until ``q`` changes."""
+    def _update(self, q: np.ndarray) -> None:
+        """One kinematics pass for ``q`` (joint placements, joint Jacobians, frame placements),
+        cached until ``q`` changes: FK, Jacobian and capsules of one ``q`` share it, in any
+        order. The joint Jacobians cost well under a microsecond more than plain FK."""
         cached = self._q_cached
-        if cached is not None and (self._jac_valid or not jacobian) and np.array_equal(cached, q):
+        if cached is not None and np.array_equal(cached, q):
             return
-        if jacobian:
-            pin.computeJointJacobians(self._model, self._data, q)
-        else:
-            pin.forwardKinematics(self._model, self._data, q)
+        pin.computeJointJacobians(self._model, self._data, q)
         pin.updateFramePlacements(self._model, self._data)
         self._q_cached = q.copy()
-        self._jac_valid = jacobian
 
     def _pose(self, frame_id: int, q: np.ndarray) -> np.ndarray:
         q = self._check_q(q)
@@ -244,7 +241,7 @@ class ArmModel:
         """6x6 Jacobian of the tip: rows (vx, vy, vz, wx, wy, wz) of the tip point, expressed
         in base-frame axes (Pinocchio LOCAL_WORLD_ALIGNED); m/rad and rad/rad."""
         q = self._check_q(q)
-        self._update(q, jacobian=True)
+        self._update(q)
         return np.array(
             pin.getFrameJacobian(
                 self._model, self._data, self._tip_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -298,12 +295,10 @@ class ArmModel:
         """
         return self._R_explore.copy()
 
-    def _tip_error(
-        self, q: np.ndarray, p_target: np.ndarray, R_target: np.ndarray, jacobian: bool
-    ) -> np.ndarray:
+    def _tip_error(self, q: np.ndarray, p_target: np.ndarray, R_target: np.ndarray) -> np.ndarray:
         """The weighted 6D error that moves the tip onto the target, world-frame vectors:
         ``[p_target - p, w log(R_target R^T)]`` (m, and rad scaled by ``w`` metres)."""
-        self._update(q, jacobian=jacobian)
+        self._update(q)
         M = self._data.oMf[self._tip_id]
         e = np.empty(6)
         e[:3] = p_target - M.translation
@@ -338,7 +333,7 @@ class ArmModel:
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         eye = np.eye(6)
         weights = np.array([1.0, 1.0, 1.0, w, w, w])
-        e = self._tip_error(q, p_target, R_target, jacobian=True)
+        e = self._tip_error(q, p_target, R_target)
         cost = float(e @ e)
         mu = 1.0
         evaluations = 1
@@ -354,7 +349,7 @@ class ArmModel:
                 if step > self.ik_max_step_rad:
                     dq *= self.ik_max_step_rad / step
                 q_new = np.clip(q + dq, self._lo_in, self._hi_in)
-                e_new = self._tip_error(q_new, p_target, R_target, jacobian=False)
+                e_new = self._tip_error(q_new, p_target, R_target)
                 evaluations += 1
                 cost_new = float(e_new @ e_new)
                 if cost_new < cost:
@@ -365,7 +360,6 @@ class ArmModel:
                 mu *= 4.0
             if not improved:
                 break  # a local minimum of the error: out of reach (or at a joint limit)
-            self._update(q, jacobian=True)
         ep = float(np.linalg.norm(e[:3]))
         er = float(np.linalg.norm(e[3:])) / w
         q_out = np.where(self._cont_mask, seed + wrap_pi(q - seed), q)

@@ -138,8 +138,15 @@ class ReachMap:
         return worst
 
 
-def _body_collision(caps: list[Capsule], box_min: np.ndarray, box_max: np.ndarray) -> bool:
-    return any(segment_box_distance_m(c.a_m, c.b_m, box_min, box_max) < c.radius_m for c in caps)
+def _body_collision(model: ArmModel, caps: list[Capsule]) -> bool:
+    """Any capsule (margins included) against the body box, but those mounted on the body."""
+    box_min, box_max = model.body_box()
+    exempt = set(model.body_exempt_capsules())
+    return any(
+        segment_box_distance_m(c.a_m, c.b_m, box_min, box_max) < c.radius_m
+        for c in caps
+        if c.name not in exempt
+    )
 
 
 def _self_collision(model: ArmModel, caps: list[Capsule]) -> bool:
@@ -188,8 +195,7 @@ def solve_cell(
     if sigma < settings.min_singular_value:
         return _Attempt(ReachReason.SINGULAR, r.q, r.position_error_m, sigma)
     caps = model.collision_capsules(r.q)
-    box_min, box_max = model.body_box()
-    if _body_collision(caps, box_min, box_max):
+    if _body_collision(model, caps):
         return _Attempt(ReachReason.BODY_COLLISION, r.q, r.position_error_m, sigma)
     if _self_collision(model, caps):
         return _Attempt(ReachReason.SELF_COLLISION, r.q, r.position_error_m, sigma)
