@@ -64,6 +64,14 @@ class ArmConfig:
     # Margin added around each link's and the tool's enclosing capsule (collision model), metres.
     link_margin_m: float = 0.02
 
+    def __post_init__(self) -> None:
+        for key in ("home_deg", "ready_deg"):
+            values = getattr(self, key)
+            if len(values) != 6 or not all(math.isfinite(v) for v in values):
+                raise ConfigError(f"[arm] {key} must be 6 finite joint angles in degrees")
+        if not (math.isfinite(self.link_margin_m) and 0.0 <= self.link_margin_m <= 0.2):
+            raise ConfigError(f"[arm] link_margin_m must be 0..0.2 m, got {self.link_margin_m}")
+
 
 @dataclass(frozen=True)
 class ToolConfig:
@@ -94,6 +102,26 @@ class ToolConfig:
     yaw_deg: float = 0.0
     roll_deg: float = 0.0
 
+    def __post_init__(self) -> None:
+        for key in (
+            "handle_length_m",
+            "handle_radius_m",
+            "sensor_length_m",
+            "sensor_radius_m",
+            "stick_length_m",
+            "stick_radius_m",
+        ):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ConfigError(f"[tool] {key} must be a positive length, got {value}")
+        if self.stick_length_m > 1.0:
+            raise ConfigError(f"[tool] stick_length_m {self.stick_length_m} m is over 1 m")
+        if not math.isfinite(self.sensor_offset_m):
+            raise ConfigError("[tool] sensor_offset_m must be a finite length")
+        for key in ("pitch_deg", "yaw_deg", "roll_deg"):
+            if not math.isfinite(getattr(self, key)):
+                raise ConfigError(f"[tool] {key} must be a finite angle in degrees")
+
 
 @dataclass(frozen=True)
 class GridConfig:
@@ -102,6 +130,15 @@ class GridConfig:
     bottom_z_m: float = 0.10
     center_y_m: float = 0.0
     shape: tuple[int, int, int] = (10, 10, 6)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.cell_size_m) and self.cell_size_m > 0.0):
+            raise ConfigError(f"[grid] cell_size_m must be positive, got {self.cell_size_m}")
+        if not all(math.isfinite(v) for v in (self.first_layer_x_m, self.bottom_z_m,
+                                               self.center_y_m)):
+            raise ConfigError("[grid] placement must be finite numbers of metres")
+        if min(self.shape) < 1:
+            raise ConfigError(f"[grid] shape must be at least 1 cell per axis, got {self.shape}")
 
     def spec(self, shape: tuple[int, int, int] | None = None) -> GridSpec:
         return GridSpec.placed(
@@ -151,6 +188,10 @@ class BodyConfig:
 
     min_m: tuple[float, float, float] = (-0.70, -0.30, -0.35)
     max_m: tuple[float, float, float] = (0.20, 0.30, -0.02)
+
+    def __post_init__(self) -> None:
+        if not all(lo < hi for lo, hi in zip(self.min_m, self.max_m)):
+            raise ConfigError(f"[body] min_m {self.min_m} must be below max_m {self.max_m}")
 
 
 @dataclass(frozen=True)

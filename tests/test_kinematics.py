@@ -291,10 +291,17 @@ def test_profile_tool_and_body_rewrite_the_urdf(sim_profile):
     assert size == pytest.approx(np.subtract(prof.body.max_m, prof.body.min_m))
 
 
-def test_nonsense_tool_is_refused(sim_profile):
-    tool = dataclasses.replace(sim_profile.tool, stick_length_m=-0.1)
+def test_nonsense_tool_body_and_grid_are_refused(sim_profile, tmp_path):
     with pytest.raises(ConfigError):
-        ArmModel.from_profile(dataclasses.replace(sim_profile, tool=tool))
+        dataclasses.replace(sim_profile.tool, stick_length_m=-0.1)
+    with pytest.raises(ConfigError):
+        dataclasses.replace(sim_profile.body, min_m=(0.0, 0.0, 0.0), max_m=(0.1, -0.1, 0.1))
+    with pytest.raises(ConfigError):
+        dataclasses.replace(sim_profile.grid, cell_size_m=0.0)
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "bad"\n[tool]\nstick_radius_m = 0\n')
+    with pytest.raises(ConfigError, match="stick_radius_m"):
+        load_profile(str(bad))
 
 
 def test_joint_delta_compares_continuous_joints_modulo_2pi(model):

@@ -96,32 +96,8 @@ def _set_joint_z(root: ET.Element, joint: str, z_m: float) -> None:
     origin.set("rpy", "0 0 0")
 
 
-def check_tool(tool: ToolConfig) -> None:
-    """Refuse tool dimensions that make no physical sense (a :class:`ConfigError`)."""
-    positive = {
-        "handle_length_m": tool.handle_length_m,
-        "handle_radius_m": tool.handle_radius_m,
-        "sensor_length_m": tool.sensor_length_m,
-        "sensor_radius_m": tool.sensor_radius_m,
-        "stick_length_m": tool.stick_length_m,
-        "stick_radius_m": tool.stick_radius_m,
-    }
-    for key, value in positive.items():
-        if not (math.isfinite(value) and value > 0.0):
-            raise ConfigError(f"profile [tool] {key} must be a positive length, got {value}")
-    if tool.stick_length_m > 1.0:
-        raise ConfigError(f"profile [tool] stick_length_m {tool.stick_length_m} m is over 1 m")
-
-
-def check_body(body: BodyConfig) -> None:
-    if not all(lo < hi for lo, hi in zip(body.min_m, body.max_m)):
-        raise ConfigError(f"profile [body]: min_m {body.min_m} must be below max_m {body.max_m}")
-
-
 def profile_urdf_xml(xml: str, tool: ToolConfig, body: BodyConfig) -> str:
     """The URDF with the tool links and the body box rewritten from ``tool`` and ``body``."""
-    check_tool(tool)
-    check_body(body)
     root = _parse(xml)
     handle_center = tool.sensor_offset_m - tool.handle_length_m / 2.0
     _set_cylinder(root, "tool_handle", handle_center, tool.handle_radius_m, tool.handle_length_m)
