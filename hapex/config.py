@@ -57,10 +57,11 @@ class ArmConfig:
     urdf: str = "j2n6s300.urdf"
     # The factory home position of the JACO2.
     home_deg: tuple[float, ...] = (275.3, 167.6, 57.4, 240.8, 82.8, 75.8)
-    # The ready configuration: the stick near the middle of the grid at the exploring
-    # orientation. It picks the IK branch (elbow up, wrist as here) that the per-cell IK table is
-    # seeded from, so every cell's solution is a continuous deformation of this pose.
-    ready_deg: tuple[float, ...] = (180.0, 200.0, 60.0, 180.0, 120.0, 90.0)
+    # The ready configuration: the stick tip at the middle of the grid at the exploring
+    # orientation (default: the default grid and tool, as profiles/sim.toml). It picks the IK
+    # branch the per-cell IK table is seeded from, so every cell's solution is a continuous
+    # deformation of this pose.
+    ready_deg: tuple[float, ...] = (223.7, 219.5, 87.6, 247.8, 80.4, 196.6)
     # Margin added around each link's and the tool's enclosing capsule (collision model), metres.
     link_margin_m: float = 0.02
 
@@ -98,8 +99,10 @@ class ToolConfig:
     stick_length_m: float = 0.30
     stick_radius_m: float = 0.006
     stick_mass_kg: float = 0.05
-    pitch_deg: float = 20.0
-    yaw_deg: float = 0.0
+    # Default orientation (as profiles/sim.toml): 15 degrees down, 30 degrees left, which keeps
+    # the straight-wrist singularity out of the default grid.
+    pitch_deg: float = 15.0
+    yaw_deg: float = 30.0
     roll_deg: float = 0.0
 
     def __post_init__(self) -> None:
@@ -125,9 +128,16 @@ class ToolConfig:
 
 @dataclass(frozen=True)
 class GridConfig:
-    cell_size_m: float = 0.10
-    first_layer_x_m: float = 0.50
-    bottom_z_m: float = 0.10
+    """Where the grid sits in the arm base frame (see hapex.core.grid for the index convention).
+
+    Defaults: the default placement of profiles/sim.toml (6 cm cells, near face 0.60 m ahead,
+    bottom 0.10 m below the base), which the arm reaches at the default tool orientation; the
+    thesis's placement (10 cm cells, 0.5 m ahead, 0.1 m up) is profiles/thesis.toml.
+    """
+
+    cell_size_m: float = 0.06
+    first_layer_x_m: float = 0.60
+    bottom_z_m: float = -0.10
     center_y_m: float = 0.0
     shape: tuple[int, int, int] = (10, 10, 6)
 

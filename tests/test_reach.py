@@ -34,6 +34,18 @@ def test_sim_profile_reaches_at_least_95_percent_of_its_grid(reach):
     assert reach.fraction_in_reach >= 0.95
 
 
+def test_a_profile_without_geometry_sections_gets_the_sim_geometry():
+    # A hardware profile that only names drivers (profiles/jaco2-usb.toml) must inherit the
+    # placement that was measured, not some other default.
+    from hapex.config import Profile
+
+    bare, sim = Profile(name="bare"), load_profile("sim")
+    assert bare.tool == sim.tool
+    assert bare.grid == sim.grid
+    assert bare.arm == sim.arm
+    assert bare.body == sim.body
+
+
 def test_every_in_reach_cell_holds_a_solution_that_puts_the_tip_on_its_centre(reach, model):
     R = model.exploring_rotation()
     for idx, cell in reach.cells.items():
