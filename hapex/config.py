@@ -57,12 +57,21 @@ class ArmConfig:
     urdf: str = "j2n6s300.urdf"
     # The factory home position of the JACO2.
     home_deg: tuple[float, ...] = (275.3, 167.6, 57.4, 240.8, 82.8, 75.8)
-    # The ready configuration: the stick near the middle of the grid at the exploring
-    # orientation. It picks the IK branch (elbow up, wrist as here) that the per-cell IK table is
-    # seeded from, so every cell's solution is a continuous deformation of this pose.
-    ready_deg: tuple[float, ...] = (180.0, 200.0, 60.0, 180.0, 120.0, 90.0)
+    # The ready configuration: the stick tip at the middle of the grid at the exploring
+    # orientation (default: the default grid and tool, as profiles/sim.toml). It picks the IK
+    # branch the per-cell IK table is seeded from, so every cell's solution is a continuous
+    # deformation of this pose.
+    ready_deg: tuple[float, ...] = (223.7, 219.5, 87.6, 247.8, 80.4, 196.6)
     # Margin added around each link's and the tool's enclosing capsule (collision model), metres.
     link_margin_m: float = 0.02
+
+    def __post_init__(self) -> None:
+        for key in ("home_deg", "ready_deg"):
+            values = getattr(self, key)
+            if len(values) != 6 or not all(math.isfinite(v) for v in values):
+                raise ConfigError(f"[arm] {key} must be 6 finite joint angles in degrees")
+        if not (math.isfinite(self.link_margin_m) and 0.0 <= self.link_margin_m <= 0.2):
+            raise ConfigError(f"[arm] link_margin_m must be 0..0.2 m, got {self.link_margin_m}")
 
 
 @dataclass(frozen=True)
@@ -90,18 +99,56 @@ class ToolConfig:
     stick_length_m: float = 0.30
     stick_radius_m: float = 0.006
     stick_mass_kg: float = 0.05
-    pitch_deg: float = 20.0
-    yaw_deg: float = 0.0
+    # Default orientation (as profiles/sim.toml): 15 degrees down, 30 degrees left, which keeps
+    # the straight-wrist singularity out of the default grid.
+    pitch_deg: float = 15.0
+    yaw_deg: float = 30.0
     roll_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        for key in (
+            "handle_length_m",
+            "handle_radius_m",
+            "sensor_length_m",
+            "sensor_radius_m",
+            "stick_length_m",
+            "stick_radius_m",
+        ):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ConfigError(f"[tool] {key} must be a positive length, got {value}")
+        if self.stick_length_m > 1.0:
+            raise ConfigError(f"[tool] stick_length_m {self.stick_length_m} m is over 1 m")
+        if not math.isfinite(self.sensor_offset_m):
+            raise ConfigError("[tool] sensor_offset_m must be a finite length")
+        for key in ("pitch_deg", "yaw_deg", "roll_deg"):
+            if not math.isfinite(getattr(self, key)):
+                raise ConfigError(f"[tool] {key} must be a finite angle in degrees")
 
 
 @dataclass(frozen=True)
 class GridConfig:
-    cell_size_m: float = 0.10
-    first_layer_x_m: float = 0.50
-    bottom_z_m: float = 0.10
+    """Where the grid sits in the arm base frame (see hapex.core.grid for the index convention).
+
+    Defaults: the default placement of profiles/sim.toml (6 cm cells, near face 0.60 m ahead,
+    bottom 0.10 m below the base), which the arm reaches at the default tool orientation; the
+    thesis's placement (10 cm cells, 0.5 m ahead, 0.1 m up) is profiles/thesis.toml.
+    """
+
+    cell_size_m: float = 0.06
+    first_layer_x_m: float = 0.60
+    bottom_z_m: float = -0.10
     center_y_m: float = 0.0
     shape: tuple[int, int, int] = (10, 10, 6)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.cell_size_m) and self.cell_size_m > 0.0):
+            raise ConfigError(f"[grid] cell_size_m must be positive, got {self.cell_size_m}")
+        if not all(math.isfinite(v) for v in (self.first_layer_x_m, self.bottom_z_m,
+                                               self.center_y_m)):
+            raise ConfigError("[grid] placement must be finite numbers of metres")
+        if min(self.shape) < 1:
+            raise ConfigError(f"[grid] shape must be at least 1 cell per axis, got {self.shape}")
 
     def spec(self, shape: tuple[int, int, int] | None = None) -> GridSpec:
         return GridSpec.placed(
@@ -151,6 +198,10 @@ class BodyConfig:
 
     min_m: tuple[float, float, float] = (-0.70, -0.30, -0.35)
     max_m: tuple[float, float, float] = (0.20, 0.30, -0.02)
+
+    def __post_init__(self) -> None:
+        if not all(lo < hi for lo, hi in zip(self.min_m, self.max_m)):
+            raise ConfigError(f"[body] min_m {self.min_m} must be below max_m {self.max_m}")
 
 
 @dataclass(frozen=True)
