@@ -13,14 +13,22 @@ cycle is sent at once; if a whole cycle was missed (the process was stalled), th
 deadlines are skipped and counted, never made up with a burst (a burst would fill the
 firmware queue, and the arm would keep moving after the stream stops).
 
+Shutdown order: ``PacingThread.stop()`` first (its last point is a zero), then
+``arm.stop()``; stopping the arm under a running thread makes its next send fail, which ends
+the thread with that error.
+
 The thread records the time of every send (the last ``history`` of them), so the jitter can be
 measured: :meth:`PacingThread.stats`. CPython note: a thread waking from sleep waits for the
 GIL, up to ``sys.getswitchinterval()`` (5 ms by default) if another thread computes in pure
 Python; a process that streams to a real arm should lower it (``sys.setswitchinterval(0.001)``).
+Measured against the fake SDK with a pure-Python busy thread and 1.5 ms per SDK call: at the
+default 5 ms, 58 of 2000 cycles were missed (period error p99 9.1 ms); at 1 ms none were
+missed (p99 2.6 ms). See tests/fake_kinova_sdk/measure_pacing.py.
 """
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections import deque
@@ -67,14 +75,16 @@ class PacingStats:
     lateness_p99_s: float
 
     def describe(self) -> str:
-        return (
+        text = (
             f"{self.sends} sends, mean period {self.mean_period_s * 1e3:.3f} ms, "
             f"period error p50 {self.period_error_p50_s * 1e6:.0f} us, "
             f"p99 {self.period_error_p99_s * 1e6:.0f} us, "
-            f"max {self.period_error_max_s * 1e6:.0f} us; lateness p50 "
-            f"{self.lateness_p50_s * 1e6:.0f} us, p99 {self.lateness_p99_s * 1e6:.0f} us; "
-            f"{self.missed_cycles} missed cycles"
+            f"max {self.period_error_max_s * 1e6:.0f} us"
         )
+        if not math.isnan(self.lateness_p50_s):
+            text += (f"; lateness p50 {self.lateness_p50_s * 1e6:.0f} us, "
+                     f"p99 {self.lateness_p99_s * 1e6:.0f} us")
+        return text + f"; {self.missed_cycles} missed cycles"
 
 
 def pacing_stats(
