@@ -129,6 +129,8 @@ def list_devices(sdk: KinovaSdk | None = None,
     """The arms the SDK sees (InitAPI, GetDevices, CloseAPI); ``[]`` when it sees none.
 
     Loading errors (library missing, libusb, comm layer 2002) propagate: they are the answer.
+    It ends with CloseAPI, so never call it while a :class:`KinovaUsbArm` of this process is
+    connected (it is meant for ``hapex doctor``).
     """
     sdk = sdk or load_sdk(sdk_dir)
     try:

@@ -14,7 +14,7 @@ import grp
 import os
 import sys
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from enum import Enum
 from pathlib import Path
 from typing import TextIO
@@ -139,7 +139,12 @@ def check_profile(profile: Profile) -> list[Finding]:
             sensor += f" on {d.can_interface}:{d.can_channel}"
         serial = f" serial {d.arm_serial}" if d.arm_serial else ""
         text = f"profile {profile.name}{where}: arm {d.arm.value}{serial}, sensor {sensor}"
-    return [Finding("profile", Status.INFO, f"{text}; world {profile.world}")]
+    values = {f.name: getattr(d, f.name) for f in fields(d)}
+    drivers = " ".join(
+        f"{k}={v.value if isinstance(v, Enum) else v!r}" for k, v in values.items()
+    )
+    return [Finding("profile", Status.INFO, f"{text}; world {profile.world}"),
+            Finding("profile", Status.INFO, f"  [drivers] {drivers}")]
 
 
 def _port_group(path: str) -> str:
@@ -147,6 +152,14 @@ def _port_group(path: str) -> str:
         return grp.getgrgid(os.stat(path).st_gid).gr_name
     except (OSError, KeyError):
         return "dialout"
+
+
+def _port_exists(path: str) -> bool:
+    return os.path.exists(path)
+
+
+def _port_accessible(path: str) -> bool:
+    return os.access(path, os.R_OK | os.W_OK)
 
 
 def check_serial_sensor(profile: Profile, ports: Sequence[SerialPort]) -> list[Finding]:
@@ -168,12 +181,12 @@ def check_serial_sensor(profile: Profile, ports: Sequence[SerialPort]) -> list[F
                         "[drivers] sensor = \"optoforce-serial\" needs a port", hint)]
     if "://" in port:
         return [Finding("sensor", Status.INFO, f"sensor port {port} is a URL (a simulator)")]
-    if not os.path.exists(port):
+    if not _port_exists(port):
         return [Finding(
             "sensor", Status.PROBLEM, f"OptoForce sensor port {port} does not exist",
             "the DAQ is not plugged in or powered, or it enumerated under another name", hint,
         )]
-    if not os.access(port, os.R_OK | os.W_OK):
+    if not _port_accessible(port):
         group = _port_group(port)
         return [Finding(
             "sensor", Status.PROBLEM, f"no permission to open {port}",
@@ -333,18 +346,25 @@ _MARK = {Status.OK: "ok  ", Status.INFO: "    ", Status.WARNING: "warn", Status.
 
 def render(profile: Profile, ports: Sequence[SerialPort], findings: Sequence[Finding],
            out: TextIO) -> None:
-    print("Serial ports:", file=out)
-    for p in ports:
-        print(f"      {p.describe()}", file=out)
-    if not ports:
-        print("      none", file=out)
-    for f in findings:
+    def show(f: Finding) -> None:
         print(f"{_MARK[f.status]}  {f.summary}", file=out)
         if f.status in (Status.PROBLEM, Status.WARNING):
             if f.cause:
                 print(f"      cause: {f.cause}", file=out)
             if f.fix:
                 print(f"      fix:   {f.fix}", file=out)
+
+    for f in findings:
+        if f.topic == "profile":
+            show(f)
+    print("Serial ports:", file=out)
+    for p in ports:
+        print(f"      {p.describe()}", file=out)
+    if not ports:
+        print("      none", file=out)
+    for f in findings:
+        if f.topic != "profile":
+            show(f)
     problems = [f for f in findings if f.status is Status.PROBLEM]
     if problems:
         print(f"{len(problems)} problem(s): profile {profile.name} needs hardware that is not "

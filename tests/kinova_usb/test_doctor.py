@@ -36,7 +36,8 @@ def test_optoforce_usb_id_is_named():
     assert d.SerialPort("/dev/ttyS0", None, None, "n/a").describe() == "/dev/ttyS0  (not USB)"
 
 
-def test_missing_sensor_port_points_at_the_daq_that_is_there(tmp_path):
+def test_missing_sensor_port_points_at_the_daq_that_is_there(tmp_path, monkeypatch):
+    monkeypatch.setattr(d, "_port_exists", lambda path: False)
     findings = d.check_serial_sensor(usb_profile(tmp_path), [FTDI, DAQ])
     (f,) = findings
     assert f.status is d.Status.PROBLEM
@@ -44,7 +45,8 @@ def test_missing_sensor_port_points_at_the_daq_that_is_there(tmp_path):
     assert 'sensor_port = "/dev/ttyACM1"' in f.fix
 
 
-def test_missing_sensor_port_and_no_daq_says_to_plug_it_in(tmp_path):
+def test_missing_sensor_port_and_no_daq_says_to_plug_it_in(tmp_path, monkeypatch):
+    monkeypatch.setattr(d, "_port_exists", lambda path: False)
     (f,) = d.check_serial_sensor(usb_profile(tmp_path), [FTDI])
     assert f.status is d.Status.PROBLEM
     assert "04d8:000a" in f.fix
@@ -53,7 +55,7 @@ def test_missing_sensor_port_and_no_daq_says_to_plug_it_in(tmp_path):
 def test_sensor_port_without_permission_names_the_group(tmp_path, monkeypatch):
     port = tmp_path / "ttyACM0"
     port.touch()
-    monkeypatch.setattr(d.os, "access", lambda path, mode: False)
+    monkeypatch.setattr(d, "_port_accessible", lambda path: False)
     (f,) = d.check_serial_sensor(usb_profile(tmp_path, str(port)), [])
     assert f.status is d.Status.PROBLEM
     assert "no permission" in f.summary
@@ -156,10 +158,13 @@ def test_simulated_profile_without_hardware_says_so_and_exits_0(tmp_path, monkey
     assert "No hardware found" in text
     assert "runs on the simulated rig" in text
     assert "FAIL" not in text
+    assert "[drivers] arm='mock' sensor='sim'" in text
+    assert text.index("profile sim") < text.index("Serial ports:")
 
 
 def test_shipped_usb_profile_names_what_is_missing_and_exits_2(tmp_path, monkeypatch):
     monkeypatch.setenv("HAPEX_KINOVA_SDK_DIR", str(tmp_path))
+    monkeypatch.setattr(d, "_port_exists", lambda path: False)
     code, text = run("jaco2-usb")
     assert code == 2
     assert "FAIL  OptoForce sensor port /dev/ttyACM0 does not exist" in text
