@@ -221,3 +221,12 @@ def test_list_devices_reports_every_arm_and_releases_the_api(fake_sdk):
 def test_list_devices_with_no_arm_is_empty(fake_sdk):
     fake_sdk.set_devices()
     assert list_devices() == []
+
+
+def test_connect_reports_a_missing_comm_layer_with_the_fix(fake_sdk):
+    from drivers.kinova.sdk_errors import SdkCommLayerMissing
+
+    fake_sdk.set_init_result(2002)
+    with pytest.raises(SdkCommLayerMissing, match="LD_LIBRARY_PATH="):
+        KinovaUsbArm().connect()
+    assert fake_sdk.names() == ["InitAPI"]
