@@ -42,7 +42,7 @@ from drivers.kinova.arm import Arm
 
 REFUSAL = (
     "Kinova publishes no CAN protocol for Gen2 arms; a CAN backend cannot be written from "
-    "public facts. Use the USB backend (arm = \"kinova-usb\")"
+    'public facts. Use the USB backend (arm = "kinova-usb")'
 )
 
 

@@ -82,8 +82,10 @@ class PacingStats:
             f"max {self.period_error_max_s * 1e6:.0f} us"
         )
         if not math.isnan(self.lateness_p50_s):
-            text += (f"; lateness p50 {self.lateness_p50_s * 1e6:.0f} us, "
-                     f"p99 {self.lateness_p99_s * 1e6:.0f} us")
+            text += (
+                f"; lateness p50 {self.lateness_p50_s * 1e6:.0f} us, "
+                f"p99 {self.lateness_p99_s * 1e6:.0f} us"
+            )
         return text + f"; {self.missed_cycles} missed cycles"
 
 

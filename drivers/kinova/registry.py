@@ -52,7 +52,5 @@ def create_arm(name: str, serial_number: str = "", sdk_dir: str | Path | None = 
     key = getattr(name, "value", name)  # accept hapex.config.ArmDriver members too
     factory = _FACTORIES.get(str(key))
     if factory is None:
-        raise UnknownBackend(
-            f"unknown arm backend {key!r} (known: {', '.join(ARM_BACKENDS)})"
-        )
+        raise UnknownBackend(f"unknown arm backend {key!r} (known: {', '.join(ARM_BACKENDS)})")
     return factory(serial_number, sdk_dir)

@@ -15,6 +15,7 @@ Sequences (hardware.md section 2 and kinova-ros's behaviour):
   Exactly one point per 10 ms: use ``drivers.kinova.pacing.PacingThread``.
 - ``stop``: a zero-velocity point, EraseAllTrajectories, StopControlAPI (release control); all
   three are attempted even if one fails, the first failure is raised.
+- ``halt`` (the latched stop, control kept): EraseAllTrajectories, then a zero-velocity point.
 - ``home``: MoveHome (takes control first if needed); ``close``: stop, then CloseAPI.
 """
 
@@ -124,8 +125,9 @@ def pick_device(devices: Sequence[KinovaDevice], serial_number: str = "") -> Kin
     return devices[0]
 
 
-def list_devices(sdk: KinovaSdk | None = None,
-                 sdk_dir: str | Path | None = None) -> list[KinovaDeviceInfo]:
+def list_devices(
+    sdk: KinovaSdk | None = None, sdk_dir: str | Path | None = None
+) -> list[KinovaDeviceInfo]:
     """The arms the SDK sees (InitAPI, GetDevices, CloseAPI); ``[]`` when it sees none.
 
     Loading errors (library missing, libusb, comm layer 2002) propagate: they are the answer.
@@ -229,6 +231,20 @@ class KinovaUsbArm(Arm):
         self.state = UsbArmState.CONNECTED
         if first is not None:
             raise first
+
+    def halt(self) -> None:
+        """Stop now, keeping control: EraseAllTrajectories, then one zero-velocity point.
+
+        The fastest stop the SDK offers (queued points are dropped before they run); the
+        latched stop calls it after zeroing the pacer. A point already in flight on the pacing
+        thread may still land after the erase: it runs for one 10 ms cycle, then the zero.
+        """
+        self._require(UsbArmState.CONTROLLING)
+        sdk = self.sdk
+        try:
+            sdk.erase_all_trajectories()
+        finally:
+            sdk.send_basic_trajectory(velocity_point(ZERO_RAD_S))
 
     def home(self) -> None:
         self._require(UsbArmState.CONNECTED, UsbArmState.CONTROLLING)

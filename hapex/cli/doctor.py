@@ -140,11 +140,11 @@ def check_profile(profile: Profile) -> list[Finding]:
         serial = f" serial {d.arm_serial}" if d.arm_serial else ""
         text = f"profile {profile.name}{where}: arm {d.arm.value}{serial}, sensor {sensor}"
     values = {f.name: getattr(d, f.name) for f in fields(d)}
-    drivers = " ".join(
-        f"{k}={v.value if isinstance(v, Enum) else v!r}" for k, v in values.items()
-    )
-    return [Finding("profile", Status.INFO, f"{text}; world {profile.world}"),
-            Finding("profile", Status.INFO, f"  [drivers] {drivers}")]
+    drivers = " ".join(f"{k}={v.value if isinstance(v, Enum) else v!r}" for k, v in values.items())
+    return [
+        Finding("profile", Status.INFO, f"{text}; world {profile.world}"),
+        Finding("profile", Status.INFO, f"  [drivers] {drivers}"),
+    ]
 
 
 def _port_group(path: str) -> str:
@@ -170,52 +170,88 @@ def check_serial_sensor(profile: Profile, ports: Sequence[SerialPort]) -> list[F
         return check_can_sensor(profile)
     daqs = [p for p in ports if p.is_optoforce]
     hint = (
-        f"set sensor_port = \"{daqs[0].device}\" in the profile's [drivers] section "
+        f'set sensor_port = "{daqs[0].device}" in the profile\'s [drivers] section '
         "(an OptoForce DAQ is there)"
         if daqs
         else "plug in the DAQ's USB cable: it shows up as 04d8:000a (lsusb), usually /dev/ttyACM0"
     )
     port = d.sensor_port
     if not port:
-        return [Finding("sensor", Status.PROBLEM, "the profile names no sensor_port",
-                        "[drivers] sensor = \"optoforce-serial\" needs a port", hint)]
+        return [
+            Finding(
+                "sensor",
+                Status.PROBLEM,
+                "the profile names no sensor_port",
+                '[drivers] sensor = "optoforce-serial" needs a port',
+                hint,
+            )
+        ]
     if "://" in port:
         return [Finding("sensor", Status.INFO, f"sensor port {port} is a URL (a simulator)")]
     if not _port_exists(port):
-        return [Finding(
-            "sensor", Status.PROBLEM, f"OptoForce sensor port {port} does not exist",
-            "the DAQ is not plugged in or powered, or it enumerated under another name", hint,
-        )]
+        return [
+            Finding(
+                "sensor",
+                Status.PROBLEM,
+                f"OptoForce sensor port {port} does not exist",
+                "the DAQ is not plugged in or powered, or it enumerated under another name",
+                hint,
+            )
+        ]
     if not _port_accessible(port):
         group = _port_group(port)
-        return [Finding(
-            "sensor", Status.PROBLEM, f"no permission to open {port}",
-            f"this user is not in the group that owns {port} ({group})",
-            f"sudo usermod -aG {group} $USER, then log out and back in",
-        )]
+        return [
+            Finding(
+                "sensor",
+                Status.PROBLEM,
+                f"no permission to open {port}",
+                f"this user is not in the group that owns {port} ({group})",
+                f"sudo usermod -aG {group} $USER, then log out and back in",
+            )
+        ]
     found = next((p for p in ports if p.device == port), None)
     if found is not None and found.usb_id and not found.is_optoforce:
-        return [Finding(
-            "sensor", Status.WARNING, f"{port} is {found.usb_id}, not an OptoForce DAQ (04d8:000a)",
-            "another USB serial device has this name", hint,
-        )]
-    return [Finding("sensor", Status.OK, f"sensor port {port} is there"
-                    + (" (OptoForce DAQ)" if found is not None and found.is_optoforce else ""))]
+        return [
+            Finding(
+                "sensor",
+                Status.WARNING,
+                f"{port} is {found.usb_id}, not an OptoForce DAQ (04d8:000a)",
+                "another USB serial device has this name",
+                hint,
+            )
+        ]
+    return [
+        Finding(
+            "sensor",
+            Status.OK,
+            f"sensor port {port} is there"
+            + (" (OptoForce DAQ)" if found is not None and found.is_optoforce else ""),
+        )
+    ]
 
 
 def check_can_sensor(profile: Profile, sys_net: Path = Path("/sys/class/net")) -> list[Finding]:
     d = profile.drivers
     if d.can_interface != "socketcan":
-        return [Finding("sensor", Status.INFO,
-                        f"CAN interface {d.can_interface}:{d.can_channel} (doctor checks only "
-                        "socketcan channels)")]
+        return [
+            Finding(
+                "sensor",
+                Status.INFO,
+                f"CAN interface {d.can_interface}:{d.can_channel} (doctor checks only "
+                "socketcan channels)",
+            )
+        ]
     if not (sys_net / d.can_channel).exists():
-        return [Finding(
-            "sensor", Status.PROBLEM, f"CAN channel {d.can_channel} does not exist",
-            "the CAN adapter is not plugged in, or its driver is not loaded",
-            f"plug in the adapter, then `sudo ip link set {d.can_channel} up type can bitrate "
-            "<the DAQ's bitrate>`",
-        )]
+        return [
+            Finding(
+                "sensor",
+                Status.PROBLEM,
+                f"CAN channel {d.can_channel} does not exist",
+                "the CAN adapter is not plugged in, or its driver is not loaded",
+                f"plug in the adapter, then `sudo ip link set {d.can_channel} up type can bitrate "
+                "<the DAQ's bitrate>`",
+            )
+        ]
     return [Finding("sensor", Status.OK, f"CAN channel {d.can_channel} is there")]
 
 
@@ -257,8 +293,15 @@ def check_kinova(profile: Profile, probe: KinovaProbe) -> list[Finding]:
     if d.arm is ArmDriver.KINOVA_CAN:
         from drivers.kinova.can import REFUSAL
 
-        out.append(Finding("arm", Status.PROBLEM, "arm driver kinova-can cannot work", REFUSAL,
-                           "set arm = \"kinova-usb\" in the profile's [drivers] section"))
+        out.append(
+            Finding(
+                "arm",
+                Status.PROBLEM,
+                "arm driver kinova-can cannot work",
+                REFUSAL,
+                'set arm = "kinova-usb" in the profile\'s [drivers] section',
+            )
+        )
     if probe.error is not None:
         summary, fix = _sdk_fix(probe.error)
         out.append(Finding("arm", missing, summary + tail, str(probe.error), fix))
@@ -266,28 +309,40 @@ def check_kinova(profile: Profile, probe: KinovaProbe) -> list[Finding]:
     version = ".".join(map(str, probe.api_version)) if probe.api_version else "?"
     out.append(Finding("arm", Status.OK, f"Kinova SDK {version} loads from {probe.library}"))
     if not probe.arms:
-        out.append(Finding(
-            "arm", missing, "the Kinova SDK sees no arm" + tail,
-            "the arm is off or still booting, its USB cable is unplugged, or this user may not "
-            "open the USB device",
-            "power the arm on and wait for the base to boot, check `lsusb`, install Kinova's "
-            "udev rule",
-        ))
+        out.append(
+            Finding(
+                "arm",
+                missing,
+                "the Kinova SDK sees no arm" + tail,
+                "the arm is off or still booting, its USB cable is unplugged, or this user may not "
+                "open the USB device",
+                "power the arm on and wait for the base to boot, check `lsusb`, install Kinova's "
+                "udev rule",
+            )
+        )
         return out
     for text in probe.arm_descriptions:
         out.append(Finding("arm", Status.OK, f"Kinova arm: {text}"))
     if needed and d.arm_serial and d.arm_serial not in probe.arms:
-        out.append(Finding(
-            "arm", Status.PROBLEM, f"no arm with serial {d.arm_serial}",
-            f"the SDK sees {', '.join(probe.arms)}",
-            "fix arm_serial in the profile's [drivers] section",
-        ))
+        out.append(
+            Finding(
+                "arm",
+                Status.PROBLEM,
+                f"no arm with serial {d.arm_serial}",
+                f"the SDK sees {', '.join(probe.arms)}",
+                "fix arm_serial in the profile's [drivers] section",
+            )
+        )
     elif needed and not d.arm_serial and len(probe.arms) > 1:
-        out.append(Finding(
-            "arm", Status.PROBLEM, f"{len(probe.arms)} arms and no arm_serial in the profile",
-            "hapex will not guess which arm to move",
-            f"set arm_serial to one of {', '.join(probe.arms)} in [drivers]",
-        ))
+        out.append(
+            Finding(
+                "arm",
+                Status.PROBLEM,
+                f"{len(probe.arms)} arms and no arm_serial in the profile",
+                "hapex will not guess which arm to move",
+                f"set arm_serial to one of {', '.join(probe.arms)} in [drivers]",
+            )
+        )
     return out
 
 
@@ -306,29 +361,50 @@ def check_calibration(
         path = _resolve_calibration(d.calibration, directory)
         if path.is_file():
             return [Finding("calibration", Status.OK, f"calibration file in use: {path}")]
-        return [Finding(
-            "calibration", Status.PROBLEM, f"calibration file {path} does not exist",
-            "the profile's drivers.calibration names a file that was moved or never written",
-            "run `hapex calibrate-sensor`, or fix drivers.calibration in the profile",
-        )]
+        return [
+            Finding(
+                "calibration",
+                Status.PROBLEM,
+                f"calibration file {path} does not exist",
+                "the profile's drivers.calibration names a file that was moved or never written",
+                "run `hapex calibrate-sensor`, or fix drivers.calibration in the profile",
+            )
+        ]
     files = sorted(directory.glob("*.toml")) if directory.is_dir() else []
     serials = [p.serial_number for p in ports if p.is_optoforce and p.serial_number]
     matching = [f for f in files if any(s and s in f.stem for s in serials)]
     if matching:
-        return [Finding("calibration", Status.OK,
-                        f"calibration file by sensor serial: {matching[0]}")]
+        return [
+            Finding("calibration", Status.OK, f"calibration file by sensor serial: {matching[0]}")
+        ]
     if files:
         names = ", ".join(f.name for f in files)
-        return [Finding("calibration", Status.INFO,
-                        f"calibration files in {directory}: {names} (none named by the profile"
-                        " or matching a connected sensor's serial)")]
+        return [
+            Finding(
+                "calibration",
+                Status.INFO,
+                f"calibration files in {directory}: {names} (none named by the profile"
+                " or matching a connected sensor's serial)",
+            )
+        ]
     status = Status.INFO if d.sensor is SensorDriver.SIM else Status.WARNING
-    return [Finding("calibration", status, f"no calibration file in {directory}", "",
-                    "" if status is Status.INFO else "run `hapex calibrate-sensor`")]
+    return [
+        Finding(
+            "calibration",
+            status,
+            f"no calibration file in {directory}",
+            "",
+            "" if status is Status.INFO else "run `hapex calibrate-sensor`",
+        )
+    ]
 
 
-def diagnose(profile: Profile, ports: Sequence[SerialPort], probe: KinovaProbe,
-             calibration_dir: Path = CALIBRATION_DIR) -> list[Finding]:
+def diagnose(
+    profile: Profile,
+    ports: Sequence[SerialPort],
+    probe: KinovaProbe,
+    calibration_dir: Path = CALIBRATION_DIR,
+) -> list[Finding]:
     return [
         *check_profile(profile),
         *check_serial_sensor(profile, ports),
@@ -344,8 +420,9 @@ def exit_code(findings: Sequence[Finding]) -> int:
 _MARK = {Status.OK: "ok  ", Status.INFO: "    ", Status.WARNING: "warn", Status.PROBLEM: "FAIL"}
 
 
-def render(profile: Profile, ports: Sequence[SerialPort], findings: Sequence[Finding],
-           out: TextIO) -> None:
+def render(
+    profile: Profile, ports: Sequence[SerialPort], findings: Sequence[Finding], out: TextIO
+) -> None:
     def show(f: Finding) -> None:
         print(f"{_MARK[f.status]}  {f.summary}", file=out)
         if f.status in (Status.PROBLEM, Status.WARNING):
@@ -367,14 +444,20 @@ def render(profile: Profile, ports: Sequence[SerialPort], findings: Sequence[Fin
             show(f)
     problems = [f for f in findings if f.status is Status.PROBLEM]
     if problems:
-        print(f"{len(problems)} problem(s): profile {profile.name} needs hardware that is not "
-              "ready: " + "; ".join(f.summary for f in problems), file=out)
+        print(
+            f"{len(problems)} problem(s): profile {profile.name} needs hardware that is not "
+            "ready: " + "; ".join(f.summary for f in problems),
+            file=out,
+        )
     elif profile.drivers.is_simulated:
         hardware = any(p.is_optoforce for p in ports) or any(
             f.topic == "arm" and f.summary.startswith("Kinova arm:") for f in findings
         )
-        found = ("Hardware found (above), none needed" if hardware
-                 else "No hardware found (no OptoForce DAQ, no Kinova arm), none needed")
+        found = (
+            "Hardware found (above), none needed"
+            if hardware
+            else "No hardware found (no OptoForce DAQ, no Kinova arm), none needed"
+        )
         print(f"{found}: profile {profile.name} runs on the simulated rig.", file=out)
     else:
         print(f"Ready: everything profile {profile.name} needs is there.", file=out)
@@ -398,8 +481,9 @@ def run_doctor(
 def register(app: typer.Typer) -> None:
     @app.command("doctor")
     def doctor(
-        profile: str = typer.Option(DEFAULT_PROFILE, "--profile", "-p",
-                                    help="Profile name (profiles/NAME.toml) or path."),
+        profile: str = typer.Option(
+            DEFAULT_PROFILE, "--profile", "-p", help="Profile name (profiles/NAME.toml) or path."
+        ),
     ) -> int:
         """Check the hardware a profile needs: ports, Kinova SDK and arms, calibration."""
         code = run_doctor(profile)

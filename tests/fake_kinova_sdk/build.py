@@ -18,8 +18,7 @@ HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "fake_sdk.c"
 COMMAND_LAYER = "Kinova.API.USBCommandLayerUbuntu.so"
 COMM_LAYER = "Kinova.API.CommLayerUbuntu.so"
-CFLAGS = ["-std=c11", "-D_DEFAULT_SOURCE", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC",
-          "-shared"]
+CFLAGS = ["-std=c11", "-D_DEFAULT_SOURCE", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC", "-shared"]
 
 
 def gcc(args: list[str]) -> None:
@@ -28,8 +27,12 @@ def gcc(args: list[str]) -> None:
         raise RuntimeError(f"gcc {' '.join(args)} failed:\n{result.stderr}")
 
 
-def build_fake_sdk(directory: Path, name: str = COMMAND_LAYER, extra: list[str] | None = None,
-                   comm_layer: bool = True) -> Path:
+def build_fake_sdk(
+    directory: Path,
+    name: str = COMMAND_LAYER,
+    extra: list[str] | None = None,
+    comm_layer: bool = True,
+) -> Path:
     directory.mkdir(parents=True, exist_ok=True)
     out = directory / name
     gcc([*CFLAGS, "-o", str(out), str(SOURCE), *(extra or []), "-ldl", "-lpthread"])
@@ -75,11 +78,18 @@ class FakeSdkControl:
         lib.FakeKinova_GetPositionsDeg.argtypes = [ctypes.POINTER(ctypes.c_float)]
         lib.FakeKinova_ActiveSerial.restype = ctypes.c_char_p
         lib.FakeKinova_Call.argtypes = [
-            ctypes.c_int, ctypes.c_char_p, ctypes.POINTER(ctypes.c_double),
-            ctypes.POINTER(ctypes.c_int), ctypes.c_char_p,
-            ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int),
-            ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int),
-            ctypes.POINTER(ctypes.c_float), ctypes.POINTER(ctypes.c_float), ctypes.c_char_p,
+            ctypes.c_int,
+            ctypes.c_char_p,
+            ctypes.POINTER(ctypes.c_double),
+            ctypes.POINTER(ctypes.c_int),
+            ctypes.c_char_p,
+            ctypes.POINTER(ctypes.c_int),
+            ctypes.POINTER(ctypes.c_int),
+            ctypes.POINTER(ctypes.c_int),
+            ctypes.POINTER(ctypes.c_int),
+            ctypes.POINTER(ctypes.c_float),
+            ctypes.POINTER(ctypes.c_float),
+            ctypes.c_char_p,
         ]
 
     def reset(self) -> None:
@@ -128,15 +138,28 @@ class FakeSdkControl:
             act = (ctypes.c_float * 7)()
             speed1 = ctypes.c_float()
             serial = ctypes.create_string_buffer(20)
-            self._lib.FakeKinova_Call(i, name, ctypes.byref(t), ctypes.byref(has_point), raw,
-                                      ctypes.byref(typ), ctypes.byref(hand), ctypes.byref(lim),
-                                      ctypes.byref(syn), act, ctypes.byref(speed1), serial)
+            self._lib.FakeKinova_Call(
+                i,
+                name,
+                ctypes.byref(t),
+                ctypes.byref(has_point),
+                raw,
+                ctypes.byref(typ),
+                ctypes.byref(hand),
+                ctypes.byref(lim),
+                ctypes.byref(syn),
+                act,
+                ctypes.byref(speed1),
+                serial,
+            )
             point = None
             if has_point.value:
-                point = ReceivedPoint(raw.raw, typ.value, hand.value, lim.value, syn.value,
-                                      tuple(act), speed1.value)
-            out.append(FakeCall(name.value.decode(), t.value, point,
-                                serial.raw.split(b"\0")[0].decode()))
+                point = ReceivedPoint(
+                    raw.raw, typ.value, hand.value, lim.value, syn.value, tuple(act), speed1.value
+                )
+            out.append(
+                FakeCall(name.value.decode(), t.value, point, serial.raw.split(b"\0")[0].decode())
+            )
         return out
 
     def names(self) -> list[str]:

@@ -32,8 +32,12 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--call-cost-us", type=int, default=0)
     parser.add_argument("--python-load", action="store_true")
-    parser.add_argument("--switch-interval-ms", type=float, default=0.0,
-                        help="sys.setswitchinterval (0: leave Python's default, 5 ms)")
+    parser.add_argument(
+        "--switch-interval-ms",
+        type=float,
+        default=0.0,
+        help="sys.setswitchinterval (0: leave Python's default, 5 ms)",
+    )
     args = parser.parse_args()
 
     import standins
@@ -55,10 +59,12 @@ def main() -> int:
     control = FakeSdkControl(directory / "Kinova.API.USBCommandLayerUbuntu.so")
     stop_load = threading.Event()
     if args.python_load:
+
         def burn() -> None:
             x = 0
             while not stop_load.is_set():
                 x = (x * 31 + 7) % 1000003
+
         threading.Thread(target=burn, daemon=True).start()
 
     with KinovaUsbArm() as arm:
@@ -73,8 +79,10 @@ def main() -> int:
         thread.stop()
         stop_load.set()
         received = [c.t_s for c in control.calls()[first:] if c.name == "SendBasicTrajectory"]
-    print(f"fake SDK call cost {args.call_cost_us} us, python load {args.python_load}, "
-          f"switch interval {sys.getswitchinterval() * 1e3:.1f} ms, {args.seconds:.0f} s")
+    print(
+        f"fake SDK call cost {args.call_cost_us} us, python load {args.python_load}, "
+        f"switch interval {sys.getswitchinterval() * 1e3:.1f} ms, {args.seconds:.0f} s"
+    )
     print("thread send times:   ", thread.stats().describe())
     print("C side receive times:", pacing_stats(received[:-1], 0.01).describe())
     return 0

@@ -19,8 +19,12 @@ standins.install()
 
 from fake_kinova_sdk.build import FakeSdkControl, build_fake_sdk  # noqa: E402
 
-FAKE_ENV = ("FAKE_KINOVA_SERIALS", "FAKE_KINOVA_INIT_RESULT", "FAKE_KINOVA_REQUIRE_COMM",
-            "FAKE_KINOVA_CALL_COST_US")
+FAKE_ENV = (
+    "FAKE_KINOVA_SERIALS",
+    "FAKE_KINOVA_INIT_RESULT",
+    "FAKE_KINOVA_REQUIRE_COMM",
+    "FAKE_KINOVA_CALL_COST_US",
+)
 
 
 @pytest.fixture(scope="session")

@@ -20,9 +20,15 @@ def profile_file(tmp_path: Path, drivers: str = "", name: str = "p") -> Path:
 
 
 def usb_profile(tmp_path, port="/dev/ttyACM0", extra=""):
-    return load_profile(str(profile_file(
-        tmp_path, f'arm = "kinova-usb"\nsensor = "optoforce-serial"\nsensor_port = "{port}"\n'
-        + extra)))
+    return load_profile(
+        str(
+            profile_file(
+                tmp_path,
+                f'arm = "kinova-usb"\nsensor = "optoforce-serial"\nsensor_port = "{port}"\n'
+                + extra,
+            )
+        )
+    )
 
 
 def statuses(findings, topic):
@@ -74,8 +80,9 @@ def test_sensor_port_present_is_ok_and_a_foreign_device_is_a_warning(tmp_path):
 
 
 def test_can_sensor_channel_is_checked(tmp_path):
-    profile = load_profile(str(profile_file(
-        tmp_path, 'sensor = "optoforce-can"\ncan_channel = "vcan7"')))
+    profile = load_profile(
+        str(profile_file(tmp_path, 'sensor = "optoforce-can"\ncan_channel = "vcan7"'))
+    )
     (f,) = d.check_can_sensor(profile, sys_net=tmp_path)
     assert f.status is d.Status.PROBLEM and "vcan7" in f.summary
     (tmp_path / "vcan7").mkdir()
@@ -91,8 +98,7 @@ def test_can_sensor_channel_is_checked(tmp_path):
         (SdkCommLayerMissing("InitAPI", 2002), "comm layer (2002)", "LD_LIBRARY_PATH"),
     ],
 )
-def test_sdk_errors_are_problems_only_when_the_profile_needs_the_arm(tmp_path, error, summary,
-                                                                     fix):
+def test_sdk_errors_are_problems_only_when_the_profile_needs_the_arm(tmp_path, error, summary, fix):
     probe = d.KinovaProbe(error=error)
     (needed,) = d.check_kinova(usb_profile(tmp_path), probe)
     assert needed.status is d.Status.PROBLEM
@@ -104,8 +110,12 @@ def test_sdk_errors_are_problems_only_when_the_profile_needs_the_arm(tmp_path, e
 
 
 def test_arm_serial_must_be_among_the_arms_seen(tmp_path):
-    probe = d.KinovaProbe(library="/sdk/x.so", api_version=(5, 2, 0), arms=("PJ1", "PJ2"),
-                          arm_descriptions=("Jaco2 serial PJ1", "Jaco2 serial PJ2"))
+    probe = d.KinovaProbe(
+        library="/sdk/x.so",
+        api_version=(5, 2, 0),
+        arms=("PJ1", "PJ2"),
+        arm_descriptions=("Jaco2 serial PJ1", "Jaco2 serial PJ2"),
+    )
     findings = d.check_kinova(usb_profile(tmp_path, extra='arm_serial = "PJ9"\n'), probe)
     assert statuses(findings, "arm")[-1] is d.Status.PROBLEM
     assert "PJ1, PJ2" in findings[-1].cause
@@ -146,8 +156,12 @@ def test_calibration_by_the_connected_sensor_serial_else_what_exists(tmp_path):
 
 def run(profile, fake_ports=(), calibration_dir=None, tmp_path=None):
     out = io.StringIO()
-    code = d.run_doctor(str(profile), out=out, ports=lambda: list(fake_ports),
-                        calibration_dir=calibration_dir or Path("/nonexistent"))
+    code = d.run_doctor(
+        str(profile),
+        out=out,
+        ports=lambda: list(fake_ports),
+        calibration_dir=calibration_dir or Path("/nonexistent"),
+    )
     return code, out.getvalue()
 
 

@@ -14,6 +14,7 @@ def main(argv):
 
     return hapex_main(argv)
 
+
 PROJECT = Path(__file__).resolve().parents[2]
 HAPEX = PROJECT / ".venv" / "bin" / "hapex"
 
@@ -36,8 +37,13 @@ def test_doctor_through_main_unknown_profile_is_one_line_exit_2(capsys):
 
 def test_doctor_subprocess_usb_profile_without_hardware_exits_2(tmp_path):
     env = {**os.environ, "HAPEX_KINOVA_SDK_DIR": str(tmp_path)}
-    result = subprocess.run([str(HAPEX), "doctor", "--profile", "jaco2-usb"], env=env,
-                            capture_output=True, text=True, timeout=60)
+    result = subprocess.run(
+        [str(HAPEX), "doctor", "--profile", "jaco2-usb"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert result.returncode == 2, result.stdout + result.stderr
     assert "Kinova SDK not found" in result.stdout
     assert "jaco2-usb needs hardware that is not ready" in result.stdout

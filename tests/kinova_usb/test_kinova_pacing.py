@@ -140,8 +140,9 @@ def test_set_command_and_zero_are_forwarded_with_their_time():
 
 
 def test_pacing_stats_from_recorded_times():
-    stats = pacing_stats([0.0, 0.010, 0.021, 0.030], 0.01,
-                         deadlines_s=[0.0, 0.01, 0.02, 0.03], missed_cycles=1)
+    stats = pacing_stats(
+        [0.0, 0.010, 0.021, 0.030], 0.01, deadlines_s=[0.0, 0.01, 0.02, 0.03], missed_cycles=1
+    )
     assert stats.sends == 4
     assert stats.mean_period_s == pytest.approx(0.01)
     assert stats.period_error_p50_s == pytest.approx(0.001)

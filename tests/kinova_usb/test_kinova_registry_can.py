@@ -8,8 +8,10 @@ from drivers.kinova.can import KinovaCanArm
 from drivers.kinova.registry import ARM_BACKENDS, UnknownBackend, create_arm
 from drivers.kinova.usb import KinovaUsbArm, UsbArmState
 
-CAN_MESSAGE = ("Kinova publishes no CAN protocol for Gen2 arms; a CAN backend cannot be "
-               "written from public facts")
+CAN_MESSAGE = (
+    "Kinova publishes no CAN protocol for Gen2 arms; a CAN backend cannot be "
+    "written from public facts"
+)
 
 
 def test_kinova_can_refuses_with_the_reason():

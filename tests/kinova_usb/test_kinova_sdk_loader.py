@@ -27,14 +27,22 @@ PROJECT = HERE.parents[1]
 
 def run_python(code: str, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
     """Run ``code`` in a fresh interpreter: LD_LIBRARY_PATH only counts at process start."""
-    prelude = (f"import sys; sys.path.insert(0, {str(HERE)!r}); "
-               "import standins; standins.install()\n")
-    clean = {k: v for k, v in os.environ.items()
-             if not k.startswith("FAKE_KINOVA") and k not in ("HAPEX_KINOVA_SDK_DIR",
-                                                              "LD_LIBRARY_PATH")}
-    return subprocess.run([sys.executable, "-c", prelude + textwrap.dedent(code)],
-                          env={**clean, **env}, capture_output=True, text=True, cwd=PROJECT,
-                          timeout=60)
+    prelude = (
+        f"import sys; sys.path.insert(0, {str(HERE)!r}); import standins; standins.install()\n"
+    )
+    clean = {
+        k: v
+        for k, v in os.environ.items()
+        if not k.startswith("FAKE_KINOVA") and k not in ("HAPEX_KINOVA_SDK_DIR", "LD_LIBRARY_PATH")
+    }
+    return subprocess.run(
+        [sys.executable, "-c", prelude + textwrap.dedent(code)],
+        env={**clean, **env},
+        capture_output=True,
+        text=True,
+        cwd=PROJECT,
+        timeout=60,
+    )
 
 
 def test_missing_library_in_sdk_dir_names_the_dir_and_the_variable(tmp_path, monkeypatch):
@@ -104,11 +112,18 @@ def test_libusb_missing_is_named(tmp_path, monkeypatch):
     stub_dir.mkdir()
     soname = "libusb-1.0.so.0.hapex-test-absent"
     (stub_dir / "usb.c").write_text("int libusb_init(void *ctx) { (void)ctx; return 0; }\n")
-    gcc(["-shared", "-fPIC", f"-Wl,-soname,{soname}", "-o", str(stub_dir / soname),
-         str(stub_dir / "usb.c")])
+    gcc(
+        [
+            "-shared",
+            "-fPIC",
+            f"-Wl,-soname,{soname}",
+            "-o",
+            str(stub_dir / soname),
+            str(stub_dir / "usb.c"),
+        ]
+    )
     sdk_dir = tmp_path / "sdk"
-    build_fake_sdk(sdk_dir, extra=["-Wl,--no-as-needed", str(stub_dir / soname)],
-                   comm_layer=False)
+    build_fake_sdk(sdk_dir, extra=["-Wl,--no-as-needed", str(stub_dir / soname)], comm_layer=False)
     monkeypatch.setenv("HAPEX_KINOVA_SDK_DIR", str(sdk_dir))
     with pytest.raises(LibusbMissing) as e:
         load_sdk()
@@ -149,8 +164,16 @@ def test_calls_before_init_name_the_function_and_code(fake_sdk):
     assert "StartControlAPI returned 2101 (API not initialised)" in str(e.value)
 
 
-@pytest.mark.parametrize("function", ["EraseAllTrajectories", "SetAngularControl", "MoveHome",
-                                      "GetAngularPosition", "GetCartesianPosition"])
+@pytest.mark.parametrize(
+    "function",
+    [
+        "EraseAllTrajectories",
+        "SetAngularControl",
+        "MoveHome",
+        "GetAngularPosition",
+        "GetCartesianPosition",
+    ],
+)
 def test_any_other_code_raises_naming_function_and_code(fake_sdk, function):
     sdk = load_sdk()
     sdk.init_api()

@@ -59,7 +59,10 @@ def test_enum_values():
     assert t.PositionType.ANGULAR_POSITION == 2
     assert t.PositionType.CARTESIAN_POSITION == 1
     assert (t.HandMode.HAND_NOMOVEMENT, t.HandMode.POSITION_MODE, t.HandMode.VELOCITY_MODE) == (
-        0, 1, 2)
+        0,
+        1,
+        2,
+    )
 
 
 @pytest.mark.parametrize(

@@ -16,8 +16,13 @@ from drivers.kinova.usb import (
     velocity_point,
 )
 
-START_SEQUENCE = ["StartControlAPI", "StopControlAPI", "StartControlAPI",
-                  "EraseAllTrajectories", "SetAngularControl"]
+START_SEQUENCE = [
+    "StartControlAPI",
+    "StopControlAPI",
+    "StartControlAPI",
+    "EraseAllTrajectories",
+    "SetAngularControl",
+]
 STOP_SEQUENCE = ["SendBasicTrajectory", "EraseAllTrajectories", "StopControlAPI"]
 
 
@@ -204,8 +209,9 @@ def test_home_takes_control_then_moves_home(fake_sdk):
 
 def test_send_failure_names_function_and_code(fake_sdk, arm):
     fake_sdk.set_result("SendBasicTrajectory", 1234)
-    with pytest.raises(SdkCallError,
-                       match=r"SendBasicTrajectory returned 1234 \(unknown SDK error 1234\)"):
+    with pytest.raises(
+        SdkCallError, match=r"SendBasicTrajectory returned 1234 \(unknown SDK error 1234\)"
+    ):
         arm.send_joint_velocity_point((0.0,) * 6)
     fake_sdk.set_result("SendBasicTrajectory", 0)
 
@@ -230,3 +236,23 @@ def test_connect_reports_a_missing_comm_layer_with_the_fix(fake_sdk):
     with pytest.raises(SdkCommLayerMissing, match="LD_LIBRARY_PATH="):
         KinovaUsbArm().connect()
     assert fake_sdk.names() == ["InitAPI"]
+
+
+def test_halt_erases_the_queue_then_sends_zero_and_keeps_control(fake_sdk, arm):
+    arm.send_joint_velocity_point((0.3,) * 6)
+    n = len(fake_sdk.calls())
+    arm.halt()
+    calls = fake_sdk.calls()[n:]
+    assert [c.name for c in calls] == ["EraseAllTrajectories", "SendBasicTrajectory"]
+    assert calls[1].point is not None and calls[1].point.actuators == (0.0,) * 7
+    assert fake_sdk.controlling
+    assert arm.state is UsbArmState.CONTROLLING
+
+
+def test_halt_still_sends_zero_when_the_erase_fails(fake_sdk, arm):
+    fake_sdk.set_result("EraseAllTrajectories", 1100)
+    n = len(fake_sdk.calls())
+    with pytest.raises(SdkCallError, match="EraseAllTrajectories returned 1100"):
+        arm.halt()
+    assert [c.name for c in fake_sdk.calls()[n:]] == ["EraseAllTrajectories", "SendBasicTrajectory"]
+    fake_sdk.set_result("EraseAllTrajectories", 0)
