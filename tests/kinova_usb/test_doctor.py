@@ -20,9 +20,15 @@ def profile_file(tmp_path: Path, drivers: str = "", name: str = "p") -> Path:
 
 
 def usb_profile(tmp_path, port="/dev/ttyACM0", extra=""):
-    return load_profile(str(profile_file(
-        tmp_path, f'arm = "kinova-usb"\nsensor = "optoforce-serial"\nsensor_port = "{port}"\n'
-        + extra)))
+    return load_profile(
+        str(
+            profile_file(
+                tmp_path,
+                f'arm = "kinova-usb"\nsensor = "optoforce-serial"\nsensor_port = "{port}"\n'
+                + extra,
+            )
+        )
+    )
 
 
 def statuses(findings, topic):
@@ -36,7 +42,8 @@ def test_optoforce_usb_id_is_named():
     assert d.SerialPort("/dev/ttyS0", None, None, "n/a").describe() == "/dev/ttyS0  (not USB)"
 
 
-def test_missing_sensor_port_points_at_the_daq_that_is_there(tmp_path):
+def test_missing_sensor_port_points_at_the_daq_that_is_there(tmp_path, monkeypatch):
+    monkeypatch.setattr(d, "_port_exists", lambda path: False)
     findings = d.check_serial_sensor(usb_profile(tmp_path), [FTDI, DAQ])
     (f,) = findings
     assert f.status is d.Status.PROBLEM
@@ -44,7 +51,8 @@ def test_missing_sensor_port_points_at_the_daq_that_is_there(tmp_path):
     assert 'sensor_port = "/dev/ttyACM1"' in f.fix
 
 
-def test_missing_sensor_port_and_no_daq_says_to_plug_it_in(tmp_path):
+def test_missing_sensor_port_and_no_daq_says_to_plug_it_in(tmp_path, monkeypatch):
+    monkeypatch.setattr(d, "_port_exists", lambda path: False)
     (f,) = d.check_serial_sensor(usb_profile(tmp_path), [FTDI])
     assert f.status is d.Status.PROBLEM
     assert "04d8:000a" in f.fix
@@ -53,7 +61,7 @@ def test_missing_sensor_port_and_no_daq_says_to_plug_it_in(tmp_path):
 def test_sensor_port_without_permission_names_the_group(tmp_path, monkeypatch):
     port = tmp_path / "ttyACM0"
     port.touch()
-    monkeypatch.setattr(d.os, "access", lambda path, mode: False)
+    monkeypatch.setattr(d, "_port_accessible", lambda path: False)
     (f,) = d.check_serial_sensor(usb_profile(tmp_path, str(port)), [])
     assert f.status is d.Status.PROBLEM
     assert "no permission" in f.summary
@@ -72,8 +80,9 @@ def test_sensor_port_present_is_ok_and_a_foreign_device_is_a_warning(tmp_path):
 
 
 def test_can_sensor_channel_is_checked(tmp_path):
-    profile = load_profile(str(profile_file(
-        tmp_path, 'sensor = "optoforce-can"\ncan_channel = "vcan7"')))
+    profile = load_profile(
+        str(profile_file(tmp_path, 'sensor = "optoforce-can"\ncan_channel = "vcan7"'))
+    )
     (f,) = d.check_can_sensor(profile, sys_net=tmp_path)
     assert f.status is d.Status.PROBLEM and "vcan7" in f.summary
     (tmp_path / "vcan7").mkdir()
@@ -89,8 +98,7 @@ def test_can_sensor_channel_is_checked(tmp_path):
         (SdkCommLayerMissing("InitAPI", 2002), "comm layer (2002)", "LD_LIBRARY_PATH"),
     ],
 )
-def test_sdk_errors_are_problems_only_when_the_profile_needs_the_arm(tmp_path, error, summary,
-                                                                     fix):
+def test_sdk_errors_are_problems_only_when_the_profile_needs_the_arm(tmp_path, error, summary, fix):
     probe = d.KinovaProbe(error=error)
     (needed,) = d.check_kinova(usb_profile(tmp_path), probe)
     assert needed.status is d.Status.PROBLEM
@@ -102,8 +110,12 @@ def test_sdk_errors_are_problems_only_when_the_profile_needs_the_arm(tmp_path, e
 
 
 def test_arm_serial_must_be_among_the_arms_seen(tmp_path):
-    probe = d.KinovaProbe(library="/sdk/x.so", api_version=(5, 2, 0), arms=("PJ1", "PJ2"),
-                          arm_descriptions=("Jaco2 serial PJ1", "Jaco2 serial PJ2"))
+    probe = d.KinovaProbe(
+        library="/sdk/x.so",
+        api_version=(5, 2, 0),
+        arms=("PJ1", "PJ2"),
+        arm_descriptions=("Jaco2 serial PJ1", "Jaco2 serial PJ2"),
+    )
     findings = d.check_kinova(usb_profile(tmp_path, extra='arm_serial = "PJ9"\n'), probe)
     assert statuses(findings, "arm")[-1] is d.Status.PROBLEM
     assert "PJ1, PJ2" in findings[-1].cause
@@ -144,8 +156,12 @@ def test_calibration_by_the_connected_sensor_serial_else_what_exists(tmp_path):
 
 def run(profile, fake_ports=(), calibration_dir=None, tmp_path=None):
     out = io.StringIO()
-    code = d.run_doctor(str(profile), out=out, ports=lambda: list(fake_ports),
-                        calibration_dir=calibration_dir or Path("/nonexistent"))
+    code = d.run_doctor(
+        str(profile),
+        out=out,
+        ports=lambda: list(fake_ports),
+        calibration_dir=calibration_dir or Path("/nonexistent"),
+    )
     return code, out.getvalue()
 
 
@@ -156,10 +172,13 @@ def test_simulated_profile_without_hardware_says_so_and_exits_0(tmp_path, monkey
     assert "No hardware found" in text
     assert "runs on the simulated rig" in text
     assert "FAIL" not in text
+    assert "[drivers] arm='mock' sensor='sim'" in text
+    assert text.index("profile sim") < text.index("Serial ports:")
 
 
 def test_shipped_usb_profile_names_what_is_missing_and_exits_2(tmp_path, monkeypatch):
     monkeypatch.setenv("HAPEX_KINOVA_SDK_DIR", str(tmp_path))
+    monkeypatch.setattr(d, "_port_exists", lambda path: False)
     code, text = run("jaco2-usb")
     assert code == 2
     assert "FAIL  OptoForce sensor port /dev/ttyACM0 does not exist" in text
