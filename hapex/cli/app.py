@@ -32,6 +32,7 @@ app = typer.Typer(
 
 # One line per command module; each module defines register(app).
 COMMAND_MODULES = [
+    "hapex.cli.bench",
     "hapex.cli.pose",
     "hapex.cli.workspace",
 ]

@@ -232,6 +232,8 @@ class Planner(ABC):
     """A coverage planner over one grid, deterministic for a given ``seed``."""
 
     name: str = ""
+    #: Whether the seed changes the result (random tie-breaks or moves).
+    uses_seed: bool = True
 
     def __init__(self, grid: GridSpec, seed: int = 0) -> None:
         self.grid = grid

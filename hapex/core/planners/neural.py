@@ -93,6 +93,7 @@ def _heading_change_rad(prev: tuple[int, int] | None, move: tuple[int, int]) -> 
 
 class NeuralPlanner(Planner):
     name = "neural"
+    uses_seed = False
 
     def __init__(self, grid: GridSpec, seed: int = 0, params: ShuntingParams | None = None):
         super().__init__(grid, seed)

@@ -45,6 +45,7 @@ from hapex.core.planners.base import (
 
 class SweepPlanner(Planner):
     name = "sweep"
+    uses_seed = False
 
     def __init__(self, grid: GridSpec, seed: int = 0) -> None:
         super().__init__(grid, seed)

@@ -1,0 +1,477 @@
+"""Map files: the JSON map, the append-only journal, resume, and OctoMap / PLY exports.
+
+The map file (JSON, written atomically: temporary file, fsync, rename)::
+
+    {"format": "hapex-map", "version": 1,
+     "grid": {"shape": [W, H, D], "cell_size_m": s, "origin_m": [x, y, z]},
+     "cells": [{"index": [w, h, d], "center_m": [x, y, z], "state": "free"},
+               {"index": [...], "center_m": [...], "state": "blocked", "reason": "enclosed"},
+               ...]}
+
+Positions are in the arm base frame (x forward, y left, z up), metres; indices follow
+:mod:`hapex.core.grid`. Every cell is written; a cell missing from a file loads as unknown.
+``reason`` is present exactly for the cells that were not reached (out_of_reach, blocked).
+
+The journal (JSON lines) holds a header line, then one line per classified cell, each flushed
+and fsynced before :meth:`Journal.append` returns: a cell counts as classified once that call
+returned. After a kill the last line may be torn (partly written); :func:`read_journal` ignores
+a torn last line (it was never acknowledged) and :class:`Journal` cuts it off before
+appending again. A bad line anywhere else is corruption and refused.
+
+Every malformed file raises :class:`ConfigError` with one line saying what is wrong.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Iterable
+from pathlib import Path
+from types import TracebackType
+from typing import Any, BinaryIO
+
+from hapex.core.grid import CellState, GridSpec, Index
+from hapex.core.map import Classification, ExplorationMap, MapConflict, Reason
+from hapex.errors import ConfigError
+
+#: File names inside a run folder.
+MAP_FILE = "map.json"
+JOURNAL_FILE = "map.journal.jsonl"
+
+MAP_FORMAT = "hapex-map"
+JOURNAL_FORMAT = "hapex-journal"
+VERSION = 1
+_CENTER_TOLERANCE_M = 1e-6
+
+#: Colours of the PLY export, per state (RGB).
+STATE_COLOURS: dict[CellState, tuple[int, int, int]] = {
+    CellState.FREE: (60, 180, 75),
+    CellState.OCCUPIED: (230, 25, 75),
+    CellState.OUT_OF_REACH: (128, 128, 128),
+    CellState.BLOCKED: (245, 130, 48),
+    CellState.UNKNOWN: (0, 0, 0),
+}
+STATE_CODES: dict[CellState, int] = {s: i for i, s in enumerate(CellState)}
+
+
+# -- grid header ---------------------------------------------------------------------------
+
+
+def grid_to_dict(grid: GridSpec) -> dict[str, Any]:
+    return {
+        "shape": list(grid.shape),
+        "cell_size_m": grid.cell_size_m,
+        "origin_m": list(grid.origin_m),
+    }
+
+
+def _number(value: object, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"{where}: expected a finite number, got {value!r}")
+    return float(value)
+
+
+def _triple(value: object, where: str) -> list[object]:
+    if not isinstance(value, list) or len(value) != 3:
+        raise ConfigError(f"{where}: expected a list of 3 values, got {value!r}")
+    return value
+
+
+def _int_triple(value: object, where: str) -> tuple[int, int, int]:
+    items = _triple(value, where)
+    out = []
+    for v in items:
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise ConfigError(f"{where}: expected 3 integers, got {value!r}")
+        out.append(v)
+    return (out[0], out[1], out[2])
+
+
+def grid_from_dict(data: object, where: str) -> GridSpec:
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: 'grid' must be an object")
+    for key in ("shape", "cell_size_m", "origin_m"):
+        if key not in data:
+            raise ConfigError(f"{where}: grid has no {key!r}")
+    shape = _int_triple(data["shape"], f"{where}: grid shape")
+    if min(shape) < 1:
+        raise ConfigError(f"{where}: grid shape must be 3 positive integers, got {list(shape)}")
+    size = _number(data["cell_size_m"], f"{where}: grid cell_size_m")
+    if size <= 0.0:
+        raise ConfigError(f"{where}: grid cell_size_m must be positive, got {size}")
+    origin = [_number(v, f"{where}: grid origin_m") for v in _triple(data["origin_m"], where)]
+    return GridSpec(
+        shape=shape,
+        cell_size_m=size,
+        origin_m=(origin[0], origin[1], origin[2]),
+    )
+
+
+def _same_grid(a: GridSpec, b: GridSpec) -> bool:
+    return (
+        a.shape == b.shape
+        and math.isclose(a.cell_size_m, b.cell_size_m, rel_tol=1e-9)
+        and all(
+            math.isclose(x, y, abs_tol=1e-9) for x, y in zip(a.origin_m, b.origin_m, strict=True)
+        )
+    )
+
+
+def _describe(grid: GridSpec) -> str:
+    return f"{grid.format_shape()} cells of {grid.cell_size_m} m at {grid.origin_m}"
+
+
+# -- cells ---------------------------------------------------------------------------------
+
+
+def _cell_from_dict(raw: object, grid: GridSpec, where: str) -> Classification | None:
+    """Parse one cell entry; None for an unknown cell."""
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{where}: expected an object")
+    index: Index = _int_triple(raw.get("index"), f"{where} index")
+    if not grid.contains(index):
+        raise ConfigError(f"{where}: index {list(index)} is outside the grid {grid.format_shape()}")
+    try:
+        state = CellState(raw.get("state"))
+    except ValueError:
+        names = ", ".join(s.value for s in CellState)
+        raise ConfigError(f"{where}: unknown state {raw.get('state')!r} ({names})") from None
+    reason: Reason | None = None
+    if "reason" in raw and raw["reason"] is not None:
+        try:
+            reason = Reason(raw["reason"])
+        except ValueError:
+            names = ", ".join(r.value for r in Reason)
+            raise ConfigError(f"{where}: unknown reason {raw['reason']!r} ({names})") from None
+    if "center_m" in raw:
+        center = [_number(v, f"{where} center_m") for v in _triple(raw["center_m"], where)]
+        expected = grid.center_m(index)
+        if any(abs(a - b) > _CENTER_TOLERANCE_M for a, b in zip(center, expected, strict=True)):
+            raise ConfigError(
+                f"{where}: center_m {center} does not match cell {list(index)} of the grid "
+                f"(expected {[round(v, 6) for v in expected]})"
+            )
+    if state is CellState.UNKNOWN:
+        if reason is not None:
+            raise ConfigError(f"{where}: an unknown cell cannot have a reason")
+        return None
+    return Classification(index, state, reason)
+
+
+def _cell_to_dict(grid: GridSpec, index: Index, state: CellState, reason: Reason | None) -> dict:
+    out: dict[str, Any] = {
+        "index": list(index),
+        "center_m": [round(v, 9) for v in grid.center_m(index)],
+        "state": state.value,
+    }
+    if reason is not None:
+        out["reason"] = reason.value
+    return out
+
+
+def _apply(cells: ExplorationMap, change: Classification, where: str) -> None:
+    try:
+        cells.apply(change)
+    except MapConflict as e:
+        raise ConfigError(f"{where}: {e}") from None
+
+
+# -- map file ------------------------------------------------------------------------------
+
+
+def map_to_dict(cells: ExplorationMap) -> dict[str, Any]:
+    return {
+        "format": MAP_FORMAT,
+        "version": VERSION,
+        "grid": grid_to_dict(cells.grid),
+        "cells": [_cell_to_dict(cells.grid, i, s, r) for i, s, r in cells.items()],
+    }
+
+
+def map_from_dict(data: object, where: str = "map") -> ExplorationMap:
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a JSON object")
+    if data.get("format") != MAP_FORMAT:
+        raise ConfigError(f"{where}: not a hapex map (format {data.get('format')!r})")
+    if data.get("version") != VERSION:
+        raise ConfigError(f"{where}: unsupported map version {data.get('version')!r}")
+    grid = grid_from_dict(data.get("grid"), where)
+    raw_cells = data.get("cells")
+    if not isinstance(raw_cells, list):
+        raise ConfigError(f"{where}: 'cells' must be a list")
+    cells = ExplorationMap(grid)
+    seen: set[Index] = set()
+    for n, raw in enumerate(raw_cells):
+        cw = f"{where} cell {n + 1}"
+        change = _cell_from_dict(raw, grid, cw)
+        idx = _int_triple(raw["index"], cw)  # validated above
+        if idx in seen:
+            raise ConfigError(f"{cw}: cell {list(idx)} is listed twice")
+        seen.add(idx)
+        if change is not None:
+            _apply(cells, change, cw)
+    return cells
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def save_map(cells: ExplorationMap, path: Path) -> None:
+    """Write the map to ``path`` atomically (a crash leaves the old file or the new one)."""
+    path = Path(path)
+    text = json.dumps(map_to_dict(cells), indent=1)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    _fsync_dir(path.parent)
+
+
+def load_map(path: Path) -> ExplorationMap:
+    """Read and validate a map file; :class:`ConfigError` (one line) when it is not valid."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError(f"map file not found: {path}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"cannot read map {path}: {e}") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ConfigError(f"map {path} is not valid JSON: {e.msg} at line {e.lineno}") from None
+    return map_from_dict(data, f"map {path}")
+
+
+# -- journal -------------------------------------------------------------------------------
+
+
+def _journal_header(grid: GridSpec) -> str:
+    return json.dumps({"format": JOURNAL_FORMAT, "version": VERSION, "grid": grid_to_dict(grid)})
+
+
+def _change_line(change: Classification) -> str:
+    out: dict[str, Any] = {"index": list(change.index), "state": change.state.value}
+    if change.reason is not None:
+        out["reason"] = change.reason.value
+    return json.dumps(out)
+
+
+def _split_journal(data: bytes, where: str) -> tuple[list[str], int]:
+    """The complete lines of a journal and the byte length they take (a torn tail excluded).
+
+    A last line without its newline, or one that is not valid JSON, is a torn write.
+    """
+    lines: list[str] = []
+    good_len = 0
+    pos = 0
+    while pos < len(data):
+        nl = data.find(b"\n", pos)
+        if nl < 0:
+            break  # torn: no newline
+        raw = data[pos:nl]
+        try:
+            text = raw.decode()
+            json.loads(text)
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            if nl + 1 >= len(data):
+                break  # torn last line (garbage, then the newline of a later partial write)
+            raise ConfigError(f"{where} line {len(lines) + 1} is corrupt") from None
+        lines.append(text)
+        pos = nl + 1
+        good_len = pos
+    return lines, good_len
+
+
+def read_journal(path: Path, grid: GridSpec | None = None) -> tuple[GridSpec, list[Classification]]:
+    """The grid and the classifications of a journal, torn last line ignored."""
+    path = Path(path)
+    where = f"journal {path}"
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError(f"journal not found: {path}") from None
+    except OSError as e:
+        raise ConfigError(f"cannot read {where}: {e}") from None
+    lines, _ = _split_journal(data, where)
+    if not lines:
+        raise ConfigError(f"{where} has no header line")
+    header = json.loads(lines[0])
+    if not isinstance(header, dict) or header.get("format") != JOURNAL_FORMAT:
+        raise ConfigError(f"{where}: not a hapex journal")
+    if header.get("version") != VERSION:
+        raise ConfigError(f"{where}: unsupported journal version {header.get('version')!r}")
+    jgrid = grid_from_dict(header.get("grid"), where)
+    if grid is not None and not _same_grid(grid, jgrid):
+        raise ConfigError(f"{where} is for {_describe(jgrid)}, not {_describe(grid)}")
+    changes = []
+    for n, text in enumerate(lines[1:], start=2):
+        change = _cell_from_dict(json.loads(text), jgrid, f"{where} line {n}")
+        if change is None:
+            raise ConfigError(f"{where} line {n}: a journal line cannot say 'unknown'")
+        changes.append(change)
+    return jgrid, changes
+
+
+class Journal:
+    """Append-only journal of classifications; every line is on disk when append returns."""
+
+    def __init__(self, path: Path, grid: GridSpec) -> None:
+        self.path = Path(path)
+        self.grid = grid
+        self._file: BinaryIO | None = None
+        self._open()
+
+    def _open(self) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if self.path.exists() and self.path.stat().st_size > 0:
+            read_journal(self.path, self.grid)  # validates the header and every line
+            data = self.path.read_bytes()
+            _, good_len = _split_journal(data, f"journal {self.path}")
+            f = open(self.path, "r+b")  # noqa: SIM115 - kept open for the journal's life
+            if good_len < len(data):
+                f.truncate(good_len)  # cut a torn last line before appending
+            f.seek(0, os.SEEK_END)
+            self._file = f
+        else:
+            self._file = open(self.path, "wb")  # noqa: SIM115
+            self._write_line(_journal_header(self.grid))
+            _fsync_dir(self.path.parent)
+
+    def _write_line(self, text: str) -> None:
+        assert self._file is not None, "journal is closed"
+        self._file.write(text.encode() + b"\n")
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def append(self, change: Classification) -> None:
+        self._write_line(_change_line(change))
+
+    def extend(self, changes: Iterable[Classification]) -> None:
+        for c in changes:
+            self.append(c)
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+    def __enter__(self) -> Journal:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+def resume_map(folder: Path, grid: GridSpec) -> ExplorationMap:
+    """The map of the run in ``folder`` as last known: :data:`MAP_FILE` (if saved), then
+    every cell of :data:`JOURNAL_FILE` (if any).
+
+    Both files must describe ``grid``. Replaying a cell the map already holds is a no-op; a
+    journal line that contradicts the map is corruption (:class:`ConfigError`).
+    """
+    return resume_from(grid, Path(folder) / MAP_FILE, Path(folder) / JOURNAL_FILE)
+
+
+def resume_from(
+    grid: GridSpec, map_path: Path | None = None, journal_path: Path | None = None
+) -> ExplorationMap:
+    """:func:`resume_map` with explicit file paths (a missing file is skipped)."""
+    if map_path is not None and Path(map_path).exists():
+        cells = load_map(Path(map_path))
+        if not _same_grid(cells.grid, grid):
+            raise ConfigError(
+                f"map {map_path} is for {_describe(cells.grid)}, not {_describe(grid)}"
+            )
+    else:
+        cells = ExplorationMap(grid)
+    if journal_path is not None and Path(journal_path).exists():
+        _, changes = read_journal(Path(journal_path), grid)
+        for n, change in enumerate(changes, start=2):
+            _apply(cells, change, f"journal {journal_path} line {n}")
+    return cells
+
+
+# -- exports -------------------------------------------------------------------------------
+
+
+def export_octomap(cells: ExplorationMap, path: Path) -> int:
+    """Write an OctoMap binary tree (``.bt``) at the cell resolution; return the leaves set.
+
+    Occupied cells become occupied leaves, free cells free leaves; unknown, out-of-reach and
+    blocked cells are left out (unknown to OctoMap). Occupancies are set to the clamping
+    limits (maximum likelihood). OctoMap voxels are aligned on multiples of the resolution:
+    when the grid origin is not, each cell is stored in the voxel holding its centre.
+    """
+    import numpy as np
+    import octomap
+
+    tree = octomap.OcTree(cells.grid.cell_size_m)
+    count = 0
+    for index, state, _ in cells.items():
+        if state is CellState.OCCUPIED or state is CellState.FREE:
+            tree.updateNode(np.array(cells.grid.center_m(index)), state is CellState.OCCUPIED)
+            count += 1
+    tree.toMaxLikelihood()
+    tree.updateInnerOccupancy()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not tree.writeBinary(str(path).encode()):
+        raise ConfigError(f"cannot write OctoMap file {path}")
+    return count
+
+
+def export_ply(cells: ExplorationMap, path: Path) -> int:
+    """Write a PLY point cloud: one vertex per classified cell centre; return the count.
+
+    Vertex properties: ``x y z`` (float32, metres, base frame), ``w h d`` (int16 indices),
+    ``state`` (uint8 code: the position in :class:`CellState`, see :data:`STATE_CODES`) and
+    ``red green blue`` (uint8, :data:`STATE_COLOURS`).
+    """
+    import numpy as np
+    from plyfile import PlyData, PlyElement
+
+    rows = []
+    for index, state, _ in cells.items():
+        if state is CellState.UNKNOWN:
+            continue
+        x, y, z = cells.grid.center_m(index)
+        r, g, b = STATE_COLOURS[state]
+        rows.append((x, y, z, *index, STATE_CODES[state], r, g, b))
+    dtype = [
+        ("x", "f4"), ("y", "f4"), ("z", "f4"),
+        ("w", "i2"), ("h", "i2"), ("d", "i2"),
+        ("state", "u1"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
+    ]  # fmt: skip
+    vertices = np.array(rows, dtype=dtype)
+    element = PlyElement.describe(vertices, "vertex")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    PlyData([element], comments=[f"hapex map, states: {[s.value for s in CellState]}"]).write(
+        str(path)
+    )
+    return len(rows)
