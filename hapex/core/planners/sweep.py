@@ -146,14 +146,19 @@ class SweepPlanner(Planner):
         layer = current_layer(cells, in_reach)
         if layer is None:
             return None
-        dist, parent = free_bfs(cells, current)
         front = frontier(cells, in_reach, cells.layer(layer))
-        options: list[tuple[int, Index, Index]] = []
-        for target, launches in front.items():
-            reached = [(dist[lc], lc) for lc in launches if lc in dist]
-            if reached:
-                travel, launch = min(reached)
-                options.append((travel, target, launch))
+        # the face neighbours of the tool need no travel: when there is one, no search
+        options: list[tuple[int, Index, Index]] = [
+            (0, t, current) for t in self.grid.neighbours6(current) if t in front
+        ]
+        parent: dict[Index, Index | None] = {current: None}
+        if not options:
+            dist, parent = free_bfs(cells, current)
+            for target, launches in front.items():
+                reached = [(dist[lc], lc) for lc in launches if lc in dist]
+                if reached:
+                    travel, launch = min(reached)
+                    options.append((travel, target, launch))
         if not options:
             return None
         nearest = min(o[0] for o in options)
