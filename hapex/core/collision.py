@@ -105,6 +105,8 @@ class CollisionScene:
         lo = np.asarray(body_min_m, dtype=float)
         hi = np.asarray(body_max_m, dtype=float)
         self._body_center = (lo + hi) / 2.0
+        self._body_lo = tuple(float(v) for v in lo)
+        self._body_hi = tuple(float(v) for v in hi)
         body = fcl.CollisionObject(fcl.Box(*(hi - lo)), fcl.Transform(self._body_center))
         self._body_manager = fcl.DynamicAABBTreeCollisionManager()
         self._body_manager.registerObjects([body])
@@ -242,17 +244,31 @@ class CollisionScene:
             body_hits.append(True)
             return True
 
+        blo, bhi = self._body_lo, self._body_hi
         for cap in capsules:
-            obj = self._capsule_object(cap)
-            found.clear()
-            if self._cell_objects and self._near_obstacle_cell(cap):
-                self._cells_manager.collide(obj, fcl.CollisionData(request=self._request), on_cell)
-            is_stick = _part_name(cap) in self._stick_parts
-            for idx in found:
-                if is_stick and idx in open_cells:
-                    continue
-                hits.append(Hit(cap.name, idx))
+            near_cells = bool(self._cell_objects) and self._near_obstacle_cell(cap)
+            near_body = False
             if cap.name not in self._body_exempt:
+                r = float(cap.radius_m)
+                a, b = cap.a_m, cap.b_m
+                near_body = all(
+                    min(a[i], b[i]) - r <= bhi[i] and max(a[i], b[i]) + r >= blo[i]
+                    for i in range(3)
+                )
+            if not (near_cells or near_body):
+                continue
+            obj = self._capsule_object(cap)
+            if near_cells:
+                found.clear()
+                self._cells_manager.collide(
+                    obj, fcl.CollisionData(request=self._request), on_cell
+                )
+                is_stick = _part_name(cap) in self._stick_parts
+                for idx in found:
+                    if is_stick and idx in open_cells:
+                        continue
+                    hits.append(Hit(cap.name, idx))
+            if near_body:
                 body_hits.clear()
                 self._body_manager.collide(obj, fcl.CollisionData(request=self._request), on_body)
                 if body_hits:

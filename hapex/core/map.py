@@ -90,6 +90,16 @@ class ExplorationMap:
         self._counts[CellState.UNKNOWN] = grid.cell_count
         self._order: list[Classification] = []
 
+    def copy(self) -> ExplorationMap:
+        """An independent copy (the grid is shared; it is immutable)."""
+        other = ExplorationMap.__new__(ExplorationMap)
+        other.grid = self.grid
+        other._state = dict(self._state)
+        other._reason = dict(self._reason)
+        other._counts = dict(self._counts)
+        other._order = list(self._order)
+        return other
+
     # -- queries ---------------------------------------------------------------------------
 
     def _check(self, index: Index) -> None:

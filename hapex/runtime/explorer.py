@@ -269,7 +269,7 @@ class Explorer:
                 return None
             cur = chain[-1]
             prev = chain[-2] if len(chain) > 1 else passed[-1] if passed else prev_cell
-            hyp_map = copy.deepcopy(self.map)
+            hyp_map = self.map.copy()
             hyp_map.classify(cur, CellState.FREE)
             hyp_planner = copy.deepcopy(self.planner)
             nxt = hyp_planner.next_step(hyp_map, cur, self.available())
