@@ -120,17 +120,19 @@ class Explorer:
         self.probe_speed_mps = m.probe_speed_mps
         self.transit_speed_mps = m.transit_speed_mps
         self.retract_speed_mps = m.transit_speed_mps
-        self.deferred: dict[Index, str] = {}
+        # Cells whose approach was refused, with the reason and the map change count then: a
+        # cell is retried once the map has learned something since it was refused.
+        self.deferred: dict[Index, tuple[str, int]] = {}
         self.current: Index | None = None
         self.in_reach = frozenset(i for i in grid.indices() if reach.is_in_reach(i))
-        self._changes_since_deferral = 0
+        self._change_count = 0
 
     # -- map and scene ---------------------------------------------------------------------
     def classify(self, index: Index, state: CellState, reason: Reason | None = None) -> None:
         change = self.map.classify(index, state, reason)
         if change is None:
             return
-        self._changes_since_deferral += 1
+        self._change_count += 1
         if state is CellState.FREE and self.rig.scene is not None:
             self.rig.scene.set_free(index)
         if self.journal is not None:
@@ -246,8 +248,7 @@ class Explorer:
         return True
 
     def _defer(self, target: Index, why: str) -> None:
-        self.deferred[target] = why
-        self._changes_since_deferral = 0
+        self.deferred[target] = (why, self._change_count)
         self.result.refusals.append(f"{target}: {why}")
         self._notify(f"{target} deferred: {why}")
 
@@ -430,9 +431,11 @@ class Explorer:
             while True:
                 step = self.planner.next_step(self.map, self.current, self.available())
                 if step is None:
-                    if self.deferred and self._changes_since_deferral > 0:
+                    stale = [c for c, (_w, n) in self.deferred.items() if n < self._change_count]
+                    if stale:
                         self.result.deferred_retries += 1
-                        self.deferred.clear()
+                        for c in stale:
+                            del self.deferred[c]
                         continue
                     # Nearest-layer cells not approachable from inside: enter from the front.
                     rest = [
@@ -449,6 +452,17 @@ class Explorer:
                             self._defer(rest[0], "not enterable from the front")
                         continue
                     break
+                if step.is_transit:
+                    # Refuse before travelling: can the probe be made from the launch cell?
+                    q_launch = self.reach.q_of(step.launch)
+                    if q_launch is not None:
+                        chk = check_line(
+                            self.rig.model, self.rig.scene, q_launch,
+                            self.center(step.target), frozenset({step.target}),
+                        )
+                        if not chk.ok:
+                            self._defer(step.target, chk.detail)
+                            continue
                 if not await self._transit_to(step):
                     continue
                 await self._probe(step.target, self.center(step.launch), step.launch)
@@ -457,7 +471,7 @@ class Explorer:
         return self._finish(w0, t0)
 
     def _finish(self, w0: float, t0: float) -> ExploreResult:
-        for idx, why in list(self.deferred.items()):
+        for idx in list(self.deferred):
             if self.map.is_unknown(idx):
                 self.classify(idx, CellState.BLOCKED, Reason.NO_SAFE_APPROACH)
         for change in self.map.mark_enclosed(self.entry_cells()):
