@@ -23,7 +23,7 @@ from drivers.optoforce.ports import sensor_for_port
 from drivers.optoforce.sim import SimulatedSensor
 from drivers.optoforce.stale import MonotonicClock
 from hapex.cli.sensor import load_sensitivity, parse_filter, parse_speed
-from hapex.config import Profile, SensorDriver, load_profile
+from hapex.config import CALIBRATION_DIR, Profile, SensorDriver, load_profile
 from hapex.core.calibration import GRAVITY_MPS2, Calibration
 from hapex.errors import UserError
 from hapex.runtime.calibration_flow import FlowResult, FlowSettings, run_calibration
@@ -50,8 +50,12 @@ async def scripted_prompt(text: str) -> str:
     return ""
 
 
-def settings_for(profile: Profile) -> FlowSettings:
+def settings_for(profile: Profile, rest_s: float, hold_s: float) -> FlowSettings:
+    if not (rest_s > 0 and hold_s > 0):
+        raise UserError("--rest-s and --hold-s must be positive")
     return FlowSettings(
+        rest_s=rest_s,
+        hold_s=hold_s,
         lateral_threshold_n=profile.contact.lateral_threshold_n,
         axial_threshold_n=profile.contact.axial_threshold_n,
         stick_weight_n=profile.tool.stick_mass_kg * GRAVITY_MPS2,
@@ -62,15 +66,16 @@ def _now_utc() -> str:
     return _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
-def _previous(serial: str) -> Calibration | None:
-    prev = find_calibration(serial)
+def _previous(serial: str, directory: Path) -> Calibration | None:
+    prev = find_calibration(serial, directory)
     if prev is not None:
         _say(f"previous calibration of {serial} found: comparing the at-rest reading with it")
     return prev
 
 
 def run_simulated(
-    profile: Profile, by_hand: bool, prompt: Prompt, seed: int, false_offset_n: float
+    profile: Profile, settings: FlowSettings, directory: Path, by_hand: bool, prompt: Prompt,
+    seed: int, false_offset_n: float,
 ) -> FlowResult:
     clock = SimClock()
     model = StickLoadModel(profile.tool.stick_mass_kg)
@@ -95,19 +100,21 @@ def run_simulated(
          f"{sensor.noise_n:g} N, vibration {sensor.vibration_n:g} N, stick "
          f"{profile.tool.stick_mass_kg:g} kg; orientations by "
          f"{'hand' if by_hand else 'the simulated rig'}")
-    previous = _previous(sensor.serial_number)
+    previous = _previous(sensor.serial_number, directory)
 
     async def main() -> FlowResult:
         async with sensor:
             return await run_calibration(
-                sensor, source, clock, sensor.serial_number, settings_for(profile), _say,
+                sensor, source, clock, sensor.serial_number, settings, _say,
                 previous, sensor.report.model, _now_utc(),
             )
 
     return clock.run(main())
 
 
-def run_hardware(profile: Profile, port: str, prompt: Prompt) -> FlowResult:
+def run_hardware(
+    profile: Profile, settings: FlowSettings, directory: Path, port: str, prompt: Prompt
+) -> FlowResult:
     report, report_path = load_sensitivity(None)
     clock = MonotonicClock()
     sensor = sensor_for_port(
@@ -122,7 +129,7 @@ def run_hardware(profile: Profile, port: str, prompt: Prompt) -> FlowResult:
             _say(f"sensor {sensor.port_name}: serial {serial}, sensitivity {report.model} "
                  f"({report_path})")
             return await run_calibration(
-                sensor, source, clock, serial, settings_for(profile), _say, _previous(serial),
+                sensor, source, clock, serial, settings, _say, _previous(serial, directory),
                 report.model, _now_utc(),
             )
 
@@ -134,12 +141,18 @@ def calibrate_sensor(
     port: str | None = typer.Option(None, "--port", help="DAQ port (device, sim://, can://)"),
     by_hand: bool = typer.Option(False, "--by-hand", help="the operator holds the tool"),
     yes: bool = typer.Option(False, "--yes", help="answer every prompt; overwrite the file"),
-    out: Path | None = typer.Option(None, "--out", help="where to write (default calibration/)"),
+    out: Path | None = typer.Option(
+        None, "--out", help="file or directory to write to (default calibration/<serial>.toml)"
+    ),
+    rest_s: float = typer.Option(2.0, "--rest-s", help="at-rest measuring window, s"),
+    hold_s: float = typer.Option(1.0, "--hold-s", help="averaging window per orientation, s"),
     seed: int = typer.Option(0, "--seed", hidden=True),
     sim_false_offset_n: float = typer.Option(0.0, "--sim-false-offset-n", hidden=True),
 ) -> None:
     """Guided calibration of the force sensor: tare, noise, stick weight, thresholds."""
     prof = load_profile(profile)
+    settings = settings_for(prof, rest_s, hold_s)
+    directory = out if out is not None and out.is_dir() else CALIBRATION_DIR
     prompt: Prompt = scripted_prompt if yes else console_prompt
     _say(f"profile {prof.name} ({prof.source}); contact thresholds "
          f"{prof.contact.lateral_threshold_n:g} N lateral, {prof.contact.axial_threshold_n:g} N axial")
@@ -151,10 +164,13 @@ def calibrate_sensor(
             raise UserError(
                 "orientations by the arm are not available on real hardware yet: use --by-hand"
             )
-        result = run_hardware(prof, hw_port, prompt)
+        result = run_hardware(prof, settings, directory, hw_port, prompt)
     else:
-        result = run_simulated(prof, by_hand, prompt, seed, sim_false_offset_n)
-    path = out or calibration_path(result.calibration.sensor_serial)
+        result = run_simulated(
+            prof, settings, directory, by_hand, prompt, seed, sim_false_offset_n
+        )
+    serial = result.calibration.sensor_serial
+    path = calibration_path(serial, directory) if out is None or out.is_dir() else out
     if path.exists() and not yes and not typer.confirm(f"overwrite {path}?", default=False):
         raise UserError(f"not written: {path} exists (use --yes or --out)")
     save_calibration(result.calibration, path)

@@ -163,6 +163,8 @@ async def run_calibration(
                 )
             await source.compress_dome()
         # 2. Orientations.
+        say(f"step 2: the stick's weight, measured in {len(orientations)} orientations "
+            f"({settings.hold_s:g} s each, at rest)")
         readings = []
         for k, pose in enumerate(orientations, start=1):
             R = await source.hold(pose, f"step 2.{k}/{len(orientations)} ({pose.name})")
