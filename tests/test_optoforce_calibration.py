@@ -65,7 +65,8 @@ def test_fit_with_noisy_readings_stays_close():
         for p in CALIBRATION_ORIENTATIONS
     ]
     fit = fit_weight(readings)
-    assert np.allclose(fit.weight_base_n, w, atol=0.02) and np.allclose(fit.offset_sensor_n, o, atol=0.02)
+    assert np.allclose(fit.weight_base_n, w, atol=0.02)
+    assert np.allclose(fit.offset_sensor_n, o, atol=0.02)
 
 
 def test_too_few_or_too_similar_orientations_are_refused():
@@ -91,7 +92,8 @@ def test_tare_and_noise_floor():
 def test_threshold_check_says_by_how_much():
     nf = noise_floor([(0.5, 0, 0), (-0.5, 0, 0), (0, 0, 0.1), (0, 0, -0.1)])
     good = check_thresholds(nf, 0.0, 2.0, 4.0)
-    assert good.ok and good.lateral_ratio == pytest.approx(4.0) and good.axial_ratio == pytest.approx(40)
+    assert good.ok and good.lateral_ratio == pytest.approx(4.0)
+    assert good.axial_ratio == pytest.approx(40)
     assert "4.0x" in good.lines()[0] and "margin 1.50 N" in good.lines()[0]
     bad = check_thresholds(nf, 0.6, 2.0, 4.0)  # a sloppy weight fit eats the margin
     assert not bad.ok and "TOO CLOSE" in bad.lines()[0]
@@ -227,8 +229,11 @@ def contact(f, lateral_n=2.0, axial_n=4.0) -> bool:
     return bool(np.hypot(f[0], f[1]) >= lateral_n or abs(f[2]) >= axial_n)
 
 
-def test_calibrate_sensor_cli_result_stops_the_weight_reading_as_contact(heavy_profile, tmp_path, capsys):
-    code = main(["calibrate-sensor", "--profile", str(heavy_profile), "--yes", "--out", str(tmp_path),
+def test_calibrate_sensor_cli_result_stops_the_weight_reading_as_contact(
+    heavy_profile, tmp_path, capsys
+):
+    code = main(["calibrate-sensor", "--profile", str(heavy_profile), "--yes",
+                 "--out", str(tmp_path),
                  "--rest-s", "1", "--hold-s", "0.5"])
     out, err = capsys.readouterr()
     assert code == 0, err

@@ -45,7 +45,8 @@ def test_samples_over_virtual_can_are_what_the_daq_sent(ids):
     data_id, config_id = ids
     ch = channel()
     sniffer = can.Bus(interface="virtual", channel=ch)
-    emu = CanDaqEmulator(ch, model=DaqModel(serial="CAN00042"), data_id=data_id, config_id=config_id)
+    model = DaqModel(serial="CAN00042")
+    emu = CanDaqEmulator(ch, model=model, data_id=data_id, config_id=config_id)
     emu.start()
     try:
         async def main():

@@ -308,7 +308,11 @@ def test_inconsistent_or_broken_reports_are_refused(text):
 def test_random_frames_roundtrip_through_builder_and_decoder():
     rng = random.Random(4)
     frames = [
-        (rng.randrange(65536), rng.randrange(65536), tuple(rng.randrange(-32768, 32768) for _ in range(3)))
+        (
+            rng.randrange(65536),
+            rng.randrange(65536),
+            tuple(rng.randrange(-32768, 32768) for _ in range(3)),
+        )
         for _ in range(200)
     ]
     d = FrameDecoder()

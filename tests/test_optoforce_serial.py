@@ -204,7 +204,7 @@ def test_second_opener_is_told_the_port_is_busy(emu):
 def test_permission_denied_names_the_dialout_group(monkeypatch):
     # Tests run as root here, so the kernel's EACCES is reproduced at pyserial's boundary.
     def refuse(self):
-        raise serial.SerialException(errno.EACCES, "could not open port: [Errno 13] Permission denied")
+        raise serial.SerialException(errno.EACCES, "could not open port: Permission denied")
 
     monkeypatch.setattr(serial.Serial, "open", refuse)
     with pytest.raises(DevicePermissionError, match="dialout"):

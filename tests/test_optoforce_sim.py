@@ -58,7 +58,8 @@ def test_rate_outside_what_the_daq_allows_is_refused(rate_hz):
 def test_counts_are_quantised_through_the_sensitivity_report():
     sensor, clock = quiet(source=(0.1234, -0.5678, 3.21))
     s = collect(sensor, clock, n=1)[0]
-    assert s.raw_counts == OMD_20_SE_40N_NOMINAL.to_counts((0.1234, -0.5678, 3.21)) == (62, -284, 1284)
+    expected = OMD_20_SE_40N_NOMINAL.to_counts((0.1234, -0.5678, 3.21))
+    assert s.raw_counts == expected == (62, -284, 1284)
     assert (s.fx_n, s.fy_n, s.fz_n) == (62 / 500, -284 / 500, 1284 / 400)
 
 

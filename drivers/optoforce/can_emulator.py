@@ -53,7 +53,8 @@ class CanDaqEmulator:
 
     def _send(self, data: bytes) -> None:
         for chunk in split_for_can(data):
-            self._bus.send(can.Message(arbitration_id=self.data_id, data=chunk, is_extended_id=False))
+            msg = can.Message(arbitration_id=self.data_id, data=chunk, is_extended_id=False)
+            self._bus.send(msg)
 
     def _serve(self) -> None:
         next_t = time.monotonic()

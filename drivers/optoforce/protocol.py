@@ -65,7 +65,11 @@ _DATA_HEADER = {
     FrameKind.DATA_4CH_3AXIS: bytes((SYNC, 7, 8, 28)),
     FrameKind.DATA_1CH_6AXIS: bytes((SYNC, 7, 8, 16)),
 }
-_DATA_VALUES = {FrameKind.DATA_1CH_3AXIS: 3, FrameKind.DATA_4CH_3AXIS: 12, FrameKind.DATA_1CH_6AXIS: 6}
+_DATA_VALUES = {
+    FrameKind.DATA_1CH_3AXIS: 3,
+    FrameKind.DATA_4CH_3AXIS: 12,
+    FrameKind.DATA_1CH_6AXIS: 6,
+}
 
 
 def classify_header(b1: int, b2: int, length: int) -> FrameKind | None:

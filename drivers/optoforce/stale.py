@@ -9,7 +9,7 @@ from __future__ import annotations
 import asyncio
 import time
 from collections.abc import AsyncIterator
-from typing import TypeVar
+from typing import Any, TypeVar
 
 from drivers.clock import ClockLike
 from drivers.errors import StaleStream
@@ -40,9 +40,10 @@ async def stale_guard(
     while True:
         deadline_s = clock.now_s() + timeout_s
         nxt: asyncio.Future[T] = asyncio.ensure_future(it.__anext__())
-        timer = asyncio.ensure_future(clock.sleep_until(deadline_s))
+        timer: asyncio.Future[None] = asyncio.ensure_future(clock.sleep_until(deadline_s))
+        pending: set[asyncio.Future[Any]] = {nxt, timer}
         try:
-            await asyncio.wait({nxt, timer}, return_when=asyncio.FIRST_COMPLETED)
+            await asyncio.wait(pending, return_when=asyncio.FIRST_COMPLETED)
         except BaseException:
             nxt.cancel()
             timer.cancel()

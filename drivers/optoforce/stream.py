@@ -13,7 +13,7 @@ from collections import deque
 from collections.abc import AsyncIterator, Callable
 
 from drivers.clock import ClockLike
-from drivers.errors import DeviceLost, DriverError, ProtocolError
+from drivers.errors import DriverError, ProtocolError
 from drivers.optoforce.protocol import (
     ConfigAck,
     DataFrame,
@@ -21,8 +21,8 @@ from drivers.optoforce.protocol import (
     DropBuffered,
     Filter,
     FrameDecoder,
-    SerialNumberReply,
     Send,
+    SerialNumberReply,
     Speed,
     Wait,
     Zero,
@@ -51,7 +51,8 @@ class DaqStream(ForceSensor):
     """A :class:`ForceSensor` for an OptoForce DAQ behind some byte link.
 
     ``stale_after_periods``: no valid data frame within this many sample periods (at least
-    ``stale_floor_s``) raises StaleStream from :meth:`samples`. ``report`` turns counts into newtons (per axis).
+    ``stale_floor_s``) raises StaleStream from :meth:`samples`. ``report`` turns counts into
+    newtons (per axis).
     """
 
     def __init__(
@@ -67,8 +68,8 @@ class DaqStream(ForceSensor):
     ) -> None:
         if speed is Speed.STOP:
             raise ValueError("speed STOP streams nothing; choose a rate")
-        self.speed = speed
-        self.filter = filter
+        self.speed: Speed = speed
+        self.filter: Filter = filter
         self.report = report
         self.clock: ClockLike = clock or MonotonicClock()
         self.stale_after_periods = max(1, stale_after_periods)
@@ -115,7 +116,8 @@ class DaqStream(ForceSensor):
                 fx, fy, fz = self.report.to_newtons(counts)
                 if len(self._queue) == self._queue.maxlen:
                     self.overruns += 1
-                self._queue.append(ForceSample(t_s, frame.counter, frame.status, fx, fy, fz, counts))
+                sample = ForceSample(t_s, frame.counter, frame.status, fx, fy, fz, counts)
+                self._queue.append(sample)
             elif isinstance(frame, ConfigAck):
                 # Samples before the acknowledge belong to the previous configuration.
                 self._queue.clear()
@@ -150,7 +152,7 @@ class DaqStream(ForceSensor):
             self._wakeup.clear()
             try:
                 await asyncio.wait_for(self._wakeup.wait(), remaining)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 pass
         return pending.popleft()
 
@@ -200,7 +202,9 @@ class DaqStream(ForceSensor):
         self._send(config_frame(speed, filter, zero))
         ack = await self._wait_for(self._acks, self.ack_timeout_s, "configuration acknowledge")
         if not ack.ok:
-            raise ProtocolError(f"{self.port_name}: DAQ refused the configuration (code {ack.error_code})")
+            raise ProtocolError(
+                f"{self.port_name}: DAQ refused the configuration (code {ack.error_code})"
+            )
         self.speed, self.filter = speed, filter
 
     async def read_serial_number(self) -> str:

@@ -63,7 +63,7 @@ def settings_for(profile: Profile, rest_s: float, hold_s: float) -> FlowSettings
 
 
 def _now_utc() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def _previous(serial: str, directory: Path) -> Calibration | None:
@@ -118,7 +118,9 @@ def run_hardware(
     report, report_path = load_sensitivity(None)
     clock = MonotonicClock()
     sensor = sensor_for_port(
-        port, speed=parse_speed(profile.sensor.rate_hz), filter=parse_filter(profile.sensor.filter_hz),
+        port,
+        speed=parse_speed(profile.sensor.rate_hz),
+        filter=parse_filter(profile.sensor.filter_hz),
         report=report, clock=clock,
     )
     source = HandOrientationSource(prompt)
@@ -154,9 +156,11 @@ def calibrate_sensor(
     settings = settings_for(prof, rest_s, hold_s)
     directory = out if out is not None and out.is_dir() else CALIBRATION_DIR
     prompt: Prompt = scripted_prompt if yes else console_prompt
+    contact = prof.contact
     _say(f"profile {prof.name} ({prof.source}); contact thresholds "
-         f"{prof.contact.lateral_threshold_n:g} N lateral, {prof.contact.axial_threshold_n:g} N axial")
-    hw_port = port or (prof.drivers.sensor_port if prof.drivers.sensor is not SensorDriver.SIM else "")
+         f"{contact.lateral_threshold_n:g} N lateral, {contact.axial_threshold_n:g} N axial")
+    simulated = prof.drivers.sensor is SensorDriver.SIM
+    hw_port = port or ("" if simulated else prof.drivers.sensor_port)
     if prof.drivers.sensor is SensorDriver.OPTOFORCE_CAN and not port:
         hw_port = f"can://{prof.drivers.can_interface}/{prof.drivers.can_channel}"
     if hw_port:

@@ -27,6 +27,7 @@ from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
 import numpy as np
+import numpy.typing as npt
 
 from hapex.errors import ConfigError, UserError
 
@@ -66,14 +67,14 @@ def _vec(v: Any) -> Vec3:
     return (a[0], a[1], a[2])
 
 
-def _as_array(forces_n: Sequence[Sequence[float]]) -> np.ndarray:
+def _as_array(forces_n: npt.ArrayLike) -> np.ndarray:
     a = np.asarray(forces_n, dtype=float)
     if a.ndim != 2 or a.shape[1] != 3 or a.shape[0] < 2:
         raise CalibrationError("need at least 2 samples of (fx, fy, fz)")
     return a
 
 
-def tare(forces_n: Sequence[Sequence[float]]) -> Vec3:
+def tare(forces_n: npt.ArrayLike) -> Vec3:
     """The mean reading at rest, N (sensor frame)."""
     return _vec(_as_array(forces_n).mean(axis=0))
 
@@ -90,7 +91,7 @@ class NoiseFloor:
     samples: int
 
 
-def noise_floor(forces_n: Sequence[Sequence[float]]) -> NoiseFloor:
+def noise_floor(forces_n: npt.ArrayLike) -> NoiseFloor:
     a = _as_array(forces_n)
     mean = a.mean(axis=0)
     d = a - mean
@@ -310,7 +311,7 @@ class Calibration:
 
     def to_toml(self) -> str:
         lines = ["# hapex force-sensor calibration (written by `hapex calibrate-sensor`)."]
-        lines.append("# Frames: offset and noise in the sensor frame, weight in the arm base frame.")
+        lines.append("# Offset and noise in the sensor frame, weight in the arm base frame; N.")
         for key, value in asdict(self).items():
             lines.append(f"{key} = {_toml_value(value)}")
         return "\n".join(lines) + "\n"

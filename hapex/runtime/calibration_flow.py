@@ -144,9 +144,8 @@ async def run_calibration(
             rest = _forces(await rec.window(settings.rest_s, settings.sample_timeout_s))
             noise = noise_floor(rest)
             expected = previous.expected_rest_n(R0) if previous is not None else None
-            confusion = detect_confused(
-                noise.mean_n, expected, stick_weight_n=settings.stick_weight_n + settings.preload_allowance_n
-            )
+            allowance_n = settings.stick_weight_n + settings.preload_allowance_n
+            confusion = detect_confused(noise.mean_n, expected, stick_weight_n=allowance_n)
             say(
                 "  at rest: mean ({:+.3f}, {:+.3f}, {:+.3f}) N; noise std ({:.3f}, {:.3f}, "
                 "{:.3f}) N; peak lateral {:.3f} N, axial {:.3f} N over {} samples".format(
