@@ -107,7 +107,10 @@ def test_bus_failure_mid_stream_is_device_lost():
     emu.start()
     try:
         async def main():
-            sensor = CanForceSensor(channel=ch, interface="virtual", speed=Speed.HZ_1000)
+            # A long stale deadline, so the loss (seen within one 50 ms recv) is what ends it.
+            sensor = CanForceSensor(
+                channel=ch, interface="virtual", speed=Speed.HZ_1000, stale_floor_s=2.0
+            )
             await sensor.open()
             await take(sensor, 3)
             sensor._bus.shutdown()  # the adapter goes away under the notifier

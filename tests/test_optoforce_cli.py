@@ -60,6 +60,13 @@ def test_stream_text_mode_names_status_faults(emu, capsys):
     assert len(lines) == 3 and all("[overload Fx]" in line for line in lines)
 
 
+def test_spy_logs_every_byte_in_hex(emu, capsys):
+    assert main(["sensor", "stream", "--port", emu.port, "--count", "2", "--spy"]) == 0
+    err = capsys.readouterr().err
+    assert "TX aa 00 32 03 0a 04 00 00 ed" in err  # the documented 100 Hz / 15 Hz config
+    assert "TX ab 00 12 08 00 c5" in err and "RX aa 00 50 01 00 00 fb" in err
+
+
 def test_subprocess_stream_from_the_simulator_url():
     proc = subprocess.run(
         [str(HAPEX), "sensor", "stream", "--port", "sim://optoforce?serial=SUBPROC1", "--count",

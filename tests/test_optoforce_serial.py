@@ -131,13 +131,13 @@ def test_retare_runs_the_edge_sequence_and_drops_old_frames(emu):
         await take(sensor, 3)
         await sensor.retare()
         got = await take(sensor, 10)
+        tare = emu.model.tare_counts  # (closing sends zero = 0, which removes it)
         await sensor.close()
-        return got
+        return got, tare
 
-    got = run(main())
-    assert emu.model.tare_counts is not None
-    tared = [tuple(r - t for r, t in zip(emu.model.raw_counts(s.counter), emu.model.tare_counts))
-             for s in got]
+    got, tare = run(main())
+    assert tare is not None
+    tared = [tuple(r - t for r, t in zip(emu.model.raw_counts(s.counter), tare)) for s in got]
     assert [s.raw_counts for s in got] == tared
     host = bytes(emu.host_bytes)
     remove = config_frame(Speed.HZ_1000, Filter.HZ_15, Zero.REMOVE)
@@ -231,3 +231,50 @@ def test_sim_url_runs_the_emulator_behind_the_real_serial_path():
 def test_bad_sim_urls_are_refused(url):
     with pytest.raises(ValueError):
         emulator_from_url(url)
+
+
+def test_counter_stepping_by_the_speed_divisor_is_not_a_gap():
+    emu = PtyEmulator(DaqModel(counter_step_is_divisor=True))
+    emu.start()
+    try:
+        async def main():
+            sensor = SerialForceSensor(emu.port, speed=Speed.HZ_333)
+            await sensor.open()
+            got = await take(sensor, 12)
+            await sensor.close()
+            return sensor, got
+
+        sensor, got = run(main())
+    finally:
+        emu.stop()
+    steps = {(b.counter - a.counter) % 65536 for a, b in zip(got, got[1:])}
+    assert steps == {3}
+    assert sensor.stats.counter.step == 3 and sensor.stats.gaps == 0
+
+
+def test_emulator_command_line_serves_a_pty_the_driver_can_open():
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "drivers.optoforce.emulator", "--serial", "CLI00001"],
+        stdout=subprocess.PIPE, text=True,
+    )
+    try:
+        port = proc.stdout.readline().strip()
+        assert port.startswith("/dev/")
+
+        async def main():
+            sensor = SerialForceSensor(port, speed=Speed.HZ_1000)
+            await sensor.open()
+            got = await take(sensor, 5)
+            await sensor.close()
+            return sensor.serial_number, got
+
+        serial_number, got = run(main())
+        assert serial_number == "CLI00001" and len(got) == 5
+        model = DaqModel()
+        assert all(s.raw_counts == model.expected_counts(s.counter) for s in got)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=5)

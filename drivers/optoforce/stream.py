@@ -214,16 +214,25 @@ class DaqStream(ForceSensor):
         return serial
 
     async def retare(self) -> None:
-        """Edge-triggered tare on the current reading (stick at rest!), then drop old frames."""
+        """Edge-triggered tare on the current reading (stick at rest!), then drop old frames.
+
+        Each configuration frame waits for its acknowledge. The acknowledge travels inside the
+        data stream, so every frame measured before the new tare arrives before it: dropping
+        the queue at the last acknowledge drops exactly the pre-tare frames.
+        """
         for step in retare_sequence(self.speed, self.filter):
             if isinstance(step, Send):
+                self._acks.clear()
                 self._send(step.data)
+                ack = await self._wait_for(self._acks, self.ack_timeout_s, "tare acknowledge")
+                if not ack.ok:
+                    raise ProtocolError(f"{self.port_name}: DAQ refused the tare ({ack.error_code})")
             elif isinstance(step, Wait):
                 await asyncio.sleep(step.duration_s)
             elif isinstance(step, DropBuffered):
-                self.decoder.clear()
+                # The acknowledge already dropped every pre-tare sample; this also drops the
+                # few taken while the tare settled.
                 self._queue.clear()
-        self._acks.clear()
         self._raise_if_lost()
 
     def samples(self) -> AsyncIterator[ForceSample]:
