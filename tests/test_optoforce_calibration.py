@@ -191,6 +191,27 @@ def test_flow_detects_a_confused_sensor_and_recovers_after_compression():
     assert result.fit.offset_sensor_n[2] == pytest.approx(model.preload_n, abs=0.05)
 
 
+def test_previous_calibration_catches_a_smaller_false_force():
+    # 4 N on z is within the no-reference allowance (stick weight + preload + 5 N) but far from
+    # what this sensor read last time: only the previous calibration exposes it.
+    clock, model, sensor = sim_rig()
+    first = run_flow(clock, sensor, SimArmOrientationSource(model, clock)).calibration
+    for previous, expect_confused in ((None, False), (first, True)):
+        clock, model, sensor = sim_rig(seed=5)
+        sensor.inject_false_offset((0.0, 0.0, 4.0))
+        lines: list[str] = []
+
+        async def main(previous=previous, clock=clock, model=model, sensor=sensor, lines=lines):
+            async with sensor:
+                return await run_calibration(
+                    sensor, SimArmOrientationSource(model, clock), clock, "SIM00000", FAST,
+                    lines.append, previous,
+                )
+
+        clock.run(main())
+        assert any("CONFUSED" in line for line in lines) is expect_confused
+
+
 def test_flow_gives_up_when_the_sensor_stays_confused():
     clock, model, sensor = sim_rig(compression_reset_n=1e9)
     sensor.inject_false_offset((0.0, 0.0, 10.0))

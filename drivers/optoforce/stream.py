@@ -226,7 +226,9 @@ class DaqStream(ForceSensor):
                 self._send(step.data)
                 ack = await self._wait_for(self._acks, self.ack_timeout_s, "tare acknowledge")
                 if not ack.ok:
-                    raise ProtocolError(f"{self.port_name}: DAQ refused the tare ({ack.error_code})")
+                    raise ProtocolError(
+                        f"{self.port_name}: DAQ refused the tare (code {ack.error_code})"
+                    )
             elif isinstance(step, Wait):
                 await asyncio.sleep(step.duration_s)
             elif isinstance(step, DropBuffered):

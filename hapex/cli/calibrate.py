@@ -154,7 +154,9 @@ def calibrate_sensor(
     """Guided calibration of the force sensor: tare, noise, stick weight, thresholds."""
     prof = load_profile(profile)
     settings = settings_for(prof, rest_s, hold_s)
-    directory = out if out is not None and out.is_dir() else CALIBRATION_DIR
+    # --out names a file when it ends in .toml, else a directory (created if needed).
+    out_is_dir = out is not None and (out.is_dir() or out.suffix != ".toml")
+    directory = out if out is not None and out_is_dir else CALIBRATION_DIR
     prompt: Prompt = scripted_prompt if yes else console_prompt
     contact = prof.contact
     _say(f"profile {prof.name} ({prof.source}); contact thresholds "
@@ -174,7 +176,7 @@ def calibrate_sensor(
             prof, settings, directory, by_hand, prompt, seed, sim_false_offset_n
         )
     serial = result.calibration.sensor_serial
-    path = calibration_path(serial, directory) if out is None or out.is_dir() else out
+    path = out if out is not None and not out_is_dir else calibration_path(serial, directory)
     if path.exists() and not yes and not typer.confirm(f"overwrite {path}?", default=False):
         raise UserError(f"not written: {path} exists (use --yes or --out)")
     save_calibration(result.calibration, path)
