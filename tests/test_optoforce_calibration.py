@@ -321,3 +321,14 @@ def test_calibrate_sensor_user_mistakes_exit_2_with_one_line(args, needle, capsy
     code = main(args)
     _, err = capsys.readouterr()
     assert code == 2 and len(err.strip().splitlines()) == 1 and needle in err
+
+
+def test_calibrate_sensor_without_a_serial_number_needs_an_explicit_file(heavy_profile, capsys):
+    from drivers.optoforce.daq_model import DaqModel
+    from drivers.optoforce.emulator import PtyEmulator
+
+    with PtyEmulator(DaqModel(answers_serial_request=False)) as emu:
+        code = main(["calibrate-sensor", "--profile", str(heavy_profile), "--port", emu.port,
+                     "--by-hand", "--yes"])
+    _, err = capsys.readouterr()
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "--out PATH.toml" in err

@@ -278,3 +278,24 @@ def test_emulator_command_line_serves_a_pty_the_driver_can_open():
     finally:
         proc.terminate()
         proc.wait(timeout=5)
+
+
+def test_a_daq_that_does_not_report_its_serial_still_streams():
+    emu = PtyEmulator(DaqModel(answers_serial_request=False))
+    emu.start()
+    try:
+        async def main(require: bool):
+            sensor = SerialForceSensor(
+                emu.port, speed=Speed.HZ_1000, ack_timeout_s=0.2, require_serial_number=require
+            )
+            await sensor.open()
+            got = await take(sensor, 3)
+            await sensor.close()
+            return sensor.serial_number, got
+
+        serial_number, got = run(main(False))
+        assert serial_number is None and len(got) == 3
+        with pytest.raises(ProtocolError, match="serial number"):
+            run(main(True))
+    finally:
+        emu.stop()

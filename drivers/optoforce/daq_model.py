@@ -60,6 +60,7 @@ class DaqModel:
         counter_start: int = 0,
         counter_step_is_divisor: bool = False,
         status: int = 0,
+        answers_serial_request: bool = True,
     ) -> None:
         encode_serial_reply(serial)  # validates
         self.serial = serial
@@ -69,6 +70,7 @@ class DaqModel:
         self.counter = counter_start % 65536
         self.counter_step_is_divisor = counter_step_is_divisor
         self.status = status
+        self.answers_serial_request = answers_serial_request
         self.tare_counts: tuple[int, ...] | None = None
         self.configs_received = 0
         self._host = bytearray()
@@ -137,7 +139,8 @@ class DaqModel:
                         continue
                     break
                 if bytes(buf[:n]) == _SERIAL_REQUEST:
-                    replies.append(encode_serial_reply(self.serial))
+                    if self.answers_serial_request:
+                        replies.append(encode_serial_reply(self.serial))
                     del buf[:n]
                 else:
                     del buf[0]

@@ -65,6 +65,7 @@ class DaqStream(ForceSensor):
         stale_floor_s: float = 0.05,
         ack_timeout_s: float = 0.5,
         spy: Spy | None = None,
+        require_serial_number: bool = False,
     ) -> None:
         if speed is Speed.STOP:
             raise ValueError("speed STOP streams nothing; choose a rate")
@@ -76,6 +77,7 @@ class DaqStream(ForceSensor):
         self.stale_floor_s = stale_floor_s
         self.ack_timeout_s = ack_timeout_s
         self.spy = spy
+        self.require_serial_number = require_serial_number
         self.decoder = FrameDecoder()
         self.serial_number: str | None = None
         self.overruns = 0
@@ -180,7 +182,12 @@ class DaqStream(ForceSensor):
         self._is_open = True
         try:
             await self.configure(self.speed, self.filter)
-            self.serial_number = await self.read_serial_number()
+            try:
+                self.serial_number = await self.read_serial_number()
+            except ProtocolError:
+                if self.require_serial_number:
+                    raise
+                self.serial_number = None  # streams fine; calibration files need the serial
         except BaseException:
             await self.close()
             raise

@@ -113,7 +113,8 @@ def run_simulated(
 
 
 def run_hardware(
-    profile: Profile, settings: FlowSettings, directory: Path, port: str, prompt: Prompt
+    profile: Profile, settings: FlowSettings, directory: Path, port: str, prompt: Prompt,
+    need_serial: bool,
 ) -> FlowResult:
     report, report_path = load_sensitivity(None)
     clock = MonotonicClock()
@@ -127,6 +128,11 @@ def run_hardware(
 
     async def main() -> FlowResult:
         async with sensor:
+            if sensor.serial_number is None and need_serial:
+                raise UserError(
+                    f"the DAQ on {port} did not report its serial number: name the calibration "
+                    "file with --out PATH.toml"
+                )
             serial = sensor.serial_number or "UNKNOWN"
             _say(f"sensor {sensor.port_name}: serial {serial}, sensitivity {report.model} "
                  f"({report_path})")
@@ -155,7 +161,7 @@ def calibrate_sensor(
     prof = load_profile(profile)
     settings = settings_for(prof, rest_s, hold_s)
     # --out names a file when it ends in .toml, else a directory (created if needed).
-    out_is_dir = out is not None and (out.is_dir() or out.suffix != ".toml")
+    out_is_dir = out is None or out.is_dir() or out.suffix != ".toml"
     directory = out if out is not None and out_is_dir else CALIBRATION_DIR
     prompt: Prompt = scripted_prompt if yes else console_prompt
     contact = prof.contact
@@ -170,7 +176,7 @@ def calibrate_sensor(
             raise UserError(
                 "orientations by the arm are not available on real hardware yet: use --by-hand"
             )
-        result = run_hardware(prof, settings, directory, hw_port, prompt)
+        result = run_hardware(prof, settings, directory, hw_port, prompt, need_serial=out_is_dir)
     else:
         result = run_simulated(
             prof, settings, directory, by_hand, prompt, seed, sim_false_offset_n
