@@ -56,7 +56,8 @@ def test_stream_text_mode_names_status_faults(emu, capsys):
 
     emu.model.set_faults(Fault.OVERLOAD_FX)
     assert main(["sensor", "stream", "--port", emu.port, "--count", "3"]) == 0
-    lines = capsys.readouterr().out.splitlines()
+    header, *lines = capsys.readouterr().out.splitlines()
+    assert header.split()[:6] == ["t_s", "counter", "status", "fx", "fy", "fz"]
     assert len(lines) == 3 and all("[overload Fx]" in line for line in lines)
 
 

@@ -69,12 +69,11 @@ def format_sample(s: ForceSample, t0_s: float, raw: bool, as_json: bool) -> str:
         return json.dumps(
             {"t_s": t, "counter": s.counter, "status": s.status, "fx": fx, "fy": fy, "fz": fz}
         )
-    unit = "" if raw else " N"
     status = "" if s.status == 0 else f"  [{Status.decode(s.status).describe()}]"
     if raw:
-        return f"{t:10.4f} {s.counter:6d} {s.status:#06x} {fx:7d} {fy:7d} {fz:7d}{status}"
+        return f"{t:10.4f} {s.counter:7d} {s.status:#06x} {fx:9d} {fy:9d} {fz:9d}{status}"
     return (
-        f"{t:10.4f} {s.counter:6d} {s.status:#06x} {fx:+9.3f} {fy:+9.3f} {fz:+9.3f}{unit}{status}"
+        f"{t:10.4f} {s.counter:7d} {s.status:#06x} {fx:+9.3f} {fy:+9.3f} {fz:+9.3f}{status}"
     )
 
 
@@ -85,6 +84,10 @@ async def stream_samples(sensor: DaqStream, count: int | None, raw: bool, as_jso
         _log(f"sensor {sensor.port_name}: serial {sensor.serial_number}, "
              f"{sensor.speed.rate_hz:g} Hz, filter {sensor.filter.cutoff_hz or 'none'} Hz, "
              f"sensitivity {sensor.report.model}")
+        if not as_json:
+            unit = "counts" if raw else "N"
+            print(f"{'t_s':>10} {'counter':>7} {'status':>6} {'fx':>9} {'fy':>9} {'fz':>9}"
+                  f"  ({unit})", flush=True)
         t0: float | None = None
         async for s in sensor.samples():
             if t0 is None:
