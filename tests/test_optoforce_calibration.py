@@ -27,6 +27,7 @@ from hapex.runtime.calibration_store import load_calibration
 from hapex.runtime.clock import SimClock
 from hapex.runtime.orientation import (
     CALIBRATION_ORIENTATIONS,
+    ArmOrientationSource,
     HandOrientationSource,
     SimArmOrientationSource,
     StickLoadModel,
@@ -217,6 +218,24 @@ def test_flow_gives_up_when_the_sensor_stays_confused():
     sensor.inject_false_offset((0.0, 0.0, 10.0))
     with pytest.raises(SensorConfused, match="still confused"):
         run_flow(clock, sensor, SimArmOrientationSource(model, clock))
+
+
+def test_arm_source_uses_the_measured_orientation_not_the_requested_one():
+    # The arm lands 3 degrees off each requested pose; the fit must use what was measured.
+    clock, model, sensor = sim_rig()
+    tilt = rot((1, 1, 0), np.radians(3))
+
+    async def move(R):
+        model.R_base_sensor = tilt @ R
+        await clock.sleep_until(clock.now_s() + 0.2)
+        return model.R_base_sensor
+
+    settings = FlowSettings(rest_s=0.5, hold_s=1.0, stick_weight_n=HEAVY_STICK_KG * GRAVITY_MPS2)
+    result = run_flow(clock, sensor, ArmOrientationSource(move), settings)
+    assert result.fit.weight_base_n == pytest.approx(
+        (0, 0, -HEAVY_STICK_KG * GRAVITY_MPS2), abs=0.03
+    )
+    assert result.fit.residual_max_n < 0.05
 
 
 def test_by_hand_flow_prompts_for_every_orientation():

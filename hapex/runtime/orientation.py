@@ -106,6 +106,39 @@ class HandOrientationSource(OrientationSource):
             await self.on_compress()
 
 
+class ArmOrientationSource(OrientationSource):
+    """The arm puts the tool in each orientation: ``move(R_base_sensor)`` moves there, waits
+    until the arm is still and returns the R_base_sensor measured from the joint encoders.
+
+    ``orientations`` can be replaced by poses the arm reaches safely where it stands.
+    ``compress`` (optional) presses the stick on a known surface; without it the operator is
+    asked through ``prompt``.
+    """
+
+    def __init__(
+        self,
+        move: Callable[[np.ndarray], Awaitable[np.ndarray]],
+        orientations: tuple[Orientation, ...] = CALIBRATION_ORIENTATIONS,
+        compress: Callable[[], Awaitable[None]] | None = None,
+        prompt: Prompt = console_prompt,
+    ) -> None:
+        self.move = move
+        self.orientations = orientations
+        self.compress = compress
+        self.prompt = prompt
+
+    async def hold(self, orientation: Orientation, step: str) -> np.ndarray:
+        return np.asarray(await self.move(orientation.R_base_sensor), dtype=float)
+
+    async def compress_dome(self) -> None:
+        if self.compress is not None:
+            await self.compress()
+        else:
+            await self.prompt(
+                "press the stick firmly along its axis for 2 s, release, then press Enter "
+            )
+
+
 class StickLoadModel:
     """The simulated stick's load on the sensor with no contact (a ``force_source``).
 
