@@ -35,7 +35,10 @@ def sensor_for_port(port: str, **kwargs: Any) -> DaqStream:
             data_id = int(opts.get("data_id", str(DEFAULT_DATA_ID)), 0)
             config_id = int(opts.get("config_id", str(DEFAULT_CONFIG_ID)), 0)
             return CanForceSensor(
-                channel=channel, interface=parts.netloc, data_id=data_id, config_id=config_id,
+                channel=channel,
+                interface=parts.netloc,
+                data_id=data_id,
+                config_id=config_id,
                 **kwargs,
             )
         except ValueError as e:

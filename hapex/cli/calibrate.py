@@ -74,19 +74,29 @@ def _previous(serial: str, directory: Path) -> Calibration | None:
 
 
 def run_simulated(
-    profile: Profile, settings: FlowSettings, directory: Path, by_hand: bool, prompt: Prompt,
-    seed: int, false_offset_n: float,
+    profile: Profile,
+    settings: FlowSettings,
+    directory: Path,
+    by_hand: bool,
+    prompt: Prompt,
+    seed: int,
+    false_offset_n: float,
 ) -> FlowResult:
     clock = SimClock()
     model = StickLoadModel(profile.tool.stick_mass_kg)
     sensor = SimulatedSensor(
-        model, clock, rate_hz=profile.sensor.rate_hz, noise_n=profile.sensor.noise_n,
-        vibration_n=profile.sensor.vibration_n, seed=seed,
+        model,
+        clock,
+        rate_hz=profile.sensor.rate_hz,
+        noise_n=profile.sensor.noise_n,
+        vibration_n=profile.sensor.vibration_n,
+        seed=seed,
     )
     if false_offset_n:
         sensor.inject_false_offset((0.0, 0.0, false_offset_n))
     source: OrientationSource
     if by_hand:
+
         def turn(R):  # type: ignore[no-untyped-def]
             model.R_base_sensor = R
 
@@ -96,24 +106,37 @@ def run_simulated(
         source = HandOrientationSource(prompt, on_hold=turn, on_compress=compress)
     else:
         source = SimArmOrientationSource(model, clock)
-    _say(f"simulated sensor {sensor.serial_number}: {sensor.rate_hz:g} Hz, noise "
-         f"{sensor.noise_n:g} N, vibration {sensor.vibration_n:g} N, stick "
-         f"{profile.tool.stick_mass_kg:g} kg; orientations by "
-         f"{'hand' if by_hand else 'the simulated rig'}")
+    _say(
+        f"simulated sensor {sensor.serial_number}: {sensor.rate_hz:g} Hz, noise "
+        f"{sensor.noise_n:g} N, vibration {sensor.vibration_n:g} N, stick "
+        f"{profile.tool.stick_mass_kg:g} kg; orientations by "
+        f"{'hand' if by_hand else 'the simulated rig'}"
+    )
     previous = _previous(sensor.serial_number, directory)
 
     async def main() -> FlowResult:
         async with sensor:
             return await run_calibration(
-                sensor, source, clock, sensor.serial_number, settings, _say,
-                previous, sensor.report.model, _now_utc(),
+                sensor,
+                source,
+                clock,
+                sensor.serial_number,
+                settings,
+                _say,
+                previous,
+                sensor.report.model,
+                _now_utc(),
             )
 
     return clock.run(main())
 
 
 def run_hardware(
-    profile: Profile, settings: FlowSettings, directory: Path, port: str, prompt: Prompt,
+    profile: Profile,
+    settings: FlowSettings,
+    directory: Path,
+    port: str,
+    prompt: Prompt,
     need_serial: bool,
 ) -> FlowResult:
     report, report_path = load_sensitivity(None)
@@ -122,7 +145,8 @@ def run_hardware(
         port,
         speed=parse_speed(profile.sensor.rate_hz),
         filter=parse_filter(profile.sensor.filter_hz),
-        report=report, clock=clock,
+        report=report,
+        clock=clock,
     )
     source = HandOrientationSource(prompt)
 
@@ -134,11 +158,20 @@ def run_hardware(
                     "file with --out PATH.toml"
                 )
             serial = sensor.serial_number or "UNKNOWN"
-            _say(f"sensor {sensor.port_name}: serial {serial}, sensitivity {report.model} "
-                 f"({report_path})")
+            _say(
+                f"sensor {sensor.port_name}: serial {serial}, sensitivity {report.model} "
+                f"({report_path})"
+            )
             return await run_calibration(
-                sensor, source, clock, serial, settings, _say, _previous(serial, directory),
-                report.model, _now_utc(),
+                sensor,
+                source,
+                clock,
+                serial,
+                settings,
+                _say,
+                _previous(serial, directory),
+                report.model,
+                _now_utc(),
             )
 
     return asyncio.run(main())
@@ -165,8 +198,10 @@ def calibrate_sensor(
     directory = out if out is not None and out_is_dir else CALIBRATION_DIR
     prompt: Prompt = scripted_prompt if yes else console_prompt
     contact = prof.contact
-    _say(f"profile {prof.name} ({prof.source}); contact thresholds "
-         f"{contact.lateral_threshold_n:g} N lateral, {contact.axial_threshold_n:g} N axial")
+    _say(
+        f"profile {prof.name} ({prof.source}); contact thresholds "
+        f"{contact.lateral_threshold_n:g} N lateral, {contact.axial_threshold_n:g} N axial"
+    )
     simulated = prof.drivers.sensor is SensorDriver.SIM
     hw_port = port or ("" if simulated else prof.drivers.sensor_port)
     if prof.drivers.sensor is SensorDriver.OPTOFORCE_CAN and not port:
@@ -178,9 +213,7 @@ def calibrate_sensor(
             )
         result = run_hardware(prof, settings, directory, hw_port, prompt, need_serial=out_is_dir)
     else:
-        result = run_simulated(
-            prof, settings, directory, by_hand, prompt, seed, sim_false_offset_n
-        )
+        result = run_simulated(prof, settings, directory, by_hand, prompt, seed, sim_false_offset_n)
     serial = result.calibration.sensor_serial
     path = out if out is not None and not out_is_dir else calibration_path(serial, directory)
     if path.exists() and not yes and not typer.confirm(f"overwrite {path}?", default=False):

@@ -72,22 +72,24 @@ def format_sample(s: ForceSample, t0_s: float, raw: bool, as_json: bool) -> str:
     status = "" if s.status == 0 else f"  [{Status.decode(s.status).describe()}]"
     if raw:
         return f"{t:10.4f} {s.counter:7d} {s.status:#06x} {fx:9d} {fy:9d} {fz:9d}{status}"
-    return (
-        f"{t:10.4f} {s.counter:7d} {s.status:#06x} {fx:+9.3f} {fy:+9.3f} {fz:+9.3f}{status}"
-    )
+    return f"{t:10.4f} {s.counter:7d} {s.status:#06x} {fx:+9.3f} {fy:+9.3f} {fz:+9.3f}{status}"
 
 
 async def stream_samples(sensor: DaqStream, count: int | None, raw: bool, as_json: bool) -> int:
     await sensor.open()
     n = 0
     try:
-        _log(f"sensor {sensor.port_name}: serial {sensor.serial_number}, "
-             f"{sensor.speed.rate_hz:g} Hz, filter {sensor.filter.cutoff_hz or 'none'} Hz, "
-             f"sensitivity {sensor.report.model}")
+        _log(
+            f"sensor {sensor.port_name}: serial {sensor.serial_number}, "
+            f"{sensor.speed.rate_hz:g} Hz, filter {sensor.filter.cutoff_hz or 'none'} Hz, "
+            f"sensitivity {sensor.report.model}"
+        )
         if not as_json:
             unit = "counts" if raw else "N"
-            print(f"{'t_s':>10} {'counter':>7} {'status':>6} {'fx':>9} {'fy':>9} {'fz':>9}"
-                  f"  ({unit})", flush=True)
+            print(
+                f"{'t_s':>10} {'counter':>7} {'status':>6} {'fx':>9} {'fy':>9} {'fz':>9}  ({unit})",
+                flush=True,
+            )
         t0: float | None = None
         async for s in sensor.samples():
             if t0 is None:
@@ -99,9 +101,11 @@ async def stream_samples(sensor: DaqStream, count: int | None, raw: bool, as_jso
     finally:
         st = sensor.stats
         await sensor.close()
-        _log(f"{n} samples; {st.frames_accepted} frames accepted, {st.frames_rejected} rejected "
-             f"by checksum, {st.bytes_rejected} bytes discarded, {st.gaps} counter gaps "
-             f"({st.frames_missing} frames missing)")
+        _log(
+            f"{n} samples; {st.frames_accepted} frames accepted, {st.frames_rejected} rejected "
+            f"by checksum, {st.bytes_rejected} bytes discarded, {st.gaps} counter gaps "
+            f"({st.frames_missing} frames missing)"
+        )
     return n
 
 
@@ -121,7 +125,10 @@ def stream(
     filt = parse_filter(filter_hz)
     report, _ = load_sensitivity(sensitivity)
     sensor = sensor_for_port(
-        port, speed=speed, filter=filt, report=report,
+        port,
+        speed=speed,
+        filter=filt,
+        report=report,
         spy=hex_spy(sys.stderr.write) if spy else None,
     )
     asyncio.run(stream_samples(sensor, count, raw, as_json))

@@ -260,7 +260,9 @@ def detect_confused(
     if expected_rest_n is not None:
         dev = rest - np.asarray(expected_rest_n, dtype=float)
         return ConfusionCheck(
-            bool(np.linalg.norm(dev) > drift_limit_n), _vec(dev), drift_limit_n,
+            bool(np.linalg.norm(dev) > drift_limit_n),
+            _vec(dev),
+            drift_limit_n,
             "the previous calibration",
         )
     excess = max(0.0, float(np.linalg.norm(rest)) - stick_weight_n)

@@ -149,7 +149,10 @@ async def run_calibration(
             say(
                 "  at rest: mean ({:+.3f}, {:+.3f}, {:+.3f}) N; noise std ({:.3f}, {:.3f}, "
                 "{:.3f}) N; peak lateral {:.3f} N, axial {:.3f} N over {} samples".format(
-                    *noise.mean_n, *noise.std_n, noise.lateral_peak_n, noise.axial_peak_n,
+                    *noise.mean_n,
+                    *noise.std_n,
+                    noise.lateral_peak_n,
+                    noise.axial_peak_n,
                     noise.samples,
                 )
             )
@@ -162,8 +165,10 @@ async def run_calibration(
                 )
             await source.compress_dome()
         # 2. Orientations.
-        say(f"step 2: the stick's weight, measured in {len(orientations)} orientations "
-            f"({settings.hold_s:g} s each, at rest)")
+        say(
+            f"step 2: the stick's weight, measured in {len(orientations)} orientations "
+            f"({settings.hold_s:g} s each, at rest)"
+        )
         readings = []
         for k, pose in enumerate(orientations, start=1):
             R = await source.hold(pose, f"step 2.{k}/{len(orientations)} ({pose.name})")
@@ -177,8 +182,12 @@ async def run_calibration(
         "step 3: stick weight {:.3f} N (base frame ({:+.3f}, {:+.3f}, {:+.3f}) N; expected {:.3f} "
         "N from the profile), offset ({:+.3f}, {:+.3f}, {:+.3f}) N; fit residual rms {:.3f} N, "
         "max {:.3f} N".format(
-            fit.weight_n, *fit.weight_base_n, settings.stick_weight_n, *fit.offset_sensor_n,
-            fit.residual_rms_n, fit.residual_max_n,
+            fit.weight_n,
+            *fit.weight_base_n,
+            settings.stick_weight_n,
+            *fit.offset_sensor_n,
+            fit.residual_rms_n,
+            fit.residual_max_n,
         )
     )
     # 4. Thresholds.

@@ -40,18 +40,30 @@ class Orientation:
 # Stick directions and rolls chosen so weight and offset separate well (the design matrix of
 # hapex.core.calibration.fit_weight is well conditioned for this set).
 CALIBRATION_ORIENTATIONS: tuple[Orientation, ...] = (
-    Orientation("forward", "stick horizontal pointing forward, sensor x mark up",
-                _frame((1, 0, 0), (0, 0, 1))),
-    Orientation("down", "stick pointing straight down, sensor x mark forward",
-                _frame((0, 0, -1), (1, 0, 0))),
-    Orientation("left", "stick horizontal pointing left, sensor x mark up",
-                _frame((0, 1, 0), (0, 0, 1))),
-    Orientation("forward-rolled", "stick horizontal pointing forward, sensor x mark left",
-                _frame((1, 0, 0), (0, 1, 0))),
-    Orientation("up", "stick pointing straight up, sensor x mark forward",
-                _frame((0, 0, 1), (1, 0, 0))),
-    Orientation("right", "stick horizontal pointing right, sensor x mark down",
-                _frame((0, -1, 0), (0, 0, -1))),
+    Orientation(
+        "forward",
+        "stick horizontal pointing forward, sensor x mark up",
+        _frame((1, 0, 0), (0, 0, 1)),
+    ),
+    Orientation(
+        "down", "stick pointing straight down, sensor x mark forward", _frame((0, 0, -1), (1, 0, 0))
+    ),
+    Orientation(
+        "left", "stick horizontal pointing left, sensor x mark up", _frame((0, 1, 0), (0, 0, 1))
+    ),
+    Orientation(
+        "forward-rolled",
+        "stick horizontal pointing forward, sensor x mark left",
+        _frame((1, 0, 0), (0, 1, 0)),
+    ),
+    Orientation(
+        "up", "stick pointing straight up, sensor x mark forward", _frame((0, 0, 1), (1, 0, 0))
+    ),
+    Orientation(
+        "right",
+        "stick horizontal pointing right, sensor x mark down",
+        _frame((0, -1, 0), (0, 0, -1)),
+    ),
 )
 
 
