@@ -313,7 +313,9 @@ class Calibration:
 
     def to_toml(self) -> str:
         lines = ["# hapex force-sensor calibration (written by `hapex calibrate-sensor`)."]
-        lines.append("# Offset and noise in the sensor frame, weight in the arm base frame; N.")
+        lines.append(
+            "# Frames: offset and noise in the sensor frame, weight in the arm base frame."
+        )
         for key, value in asdict(self).items():
             lines.append(f"{key} = {_toml_value(value)}")
         return "\n".join(lines) + "\n"
