@@ -111,10 +111,18 @@ def test_confused_sensor_detection_and_instruction():
 
 def make_cal(**kw) -> Calibration:
     base = dict(
-        sensor_serial="ISE0A129", offset_sensor_n=(0.1, 0.2, 2.0), weight_base_n=(0.0, 0.0, -2.94),
-        noise_std_n=(0.05, 0.05, 0.05), noise_peak_n=(0.2, 0.2, 0.2), residual_rms_n=0.01,
-        lateral_threshold_n=2.0, axial_threshold_n=4.0, lateral_margin_ratio=5.0,
-        axial_margin_ratio=10.0, orientations=6, sensitivity_model="OMD-20-SE-40N",
+        sensor_serial="ISE0A129",
+        offset_sensor_n=(0.1, 0.2, 2.0),
+        weight_base_n=(0.0, 0.0, -2.94),
+        noise_std_n=(0.05, 0.05, 0.05),
+        noise_peak_n=(0.2, 0.2, 0.2),
+        residual_rms_n=0.01,
+        lateral_threshold_n=2.0,
+        axial_threshold_n=4.0,
+        lateral_margin_ratio=5.0,
+        axial_margin_ratio=10.0,
+        orientations=6,
+        sensitivity_model="OMD-20-SE-40N",
         created_utc="2026-01-01T00:00:00Z",
     )
     base.update(kw)
@@ -167,7 +175,11 @@ def run_flow(clock, sensor, source, settings=FAST, lines=None):
     async def main():
         async with sensor:
             return await run_calibration(
-                sensor, source, clock, sensor.serial_number, settings,
+                sensor,
+                source,
+                clock,
+                sensor.serial_number,
+                settings,
                 (lines.append if lines is not None else (lambda _: None)),
             )
 
@@ -205,8 +217,13 @@ def test_previous_calibration_catches_a_smaller_false_force():
         async def main(previous=previous, clock=clock, model=model, sensor=sensor, lines=lines):
             async with sensor:
                 return await run_calibration(
-                    sensor, SimArmOrientationSource(model, clock), clock, "SIM00000", FAST,
-                    lines.append, previous,
+                    sensor,
+                    SimArmOrientationSource(model, clock),
+                    clock,
+                    "SIM00000",
+                    FAST,
+                    lines.append,
+                    previous,
                 )
 
         clock.run(main())
@@ -272,9 +289,20 @@ def contact(f, lateral_n=2.0, axial_n=4.0) -> bool:
 def test_calibrate_sensor_cli_result_stops_the_weight_reading_as_contact(
     heavy_profile, tmp_path, capsys
 ):
-    code = main(["calibrate-sensor", "--profile", str(heavy_profile), "--yes",
-                 "--out", str(tmp_path),
-                 "--rest-s", "1", "--hold-s", "0.5"])
+    code = main(
+        [
+            "calibrate-sensor",
+            "--profile",
+            str(heavy_profile),
+            "--yes",
+            "--out",
+            str(tmp_path),
+            "--rest-s",
+            "1",
+            "--hold-s",
+            "0.5",
+        ]
+    )
     out, err = capsys.readouterr()
     assert code == 0, err
     path = tmp_path / "SIM00000.toml"
@@ -308,17 +336,44 @@ def test_calibrate_sensor_cli_result_stops_the_weight_reading_as_contact(
 
 
 def test_calibrate_sensor_cli_reports_confused_sensor(heavy_profile, tmp_path, capsys):
-    code = main(["calibrate-sensor", "--profile", str(heavy_profile), "--yes", "--out",
-                 str(tmp_path / "c.toml"), "--rest-s", "0.5", "--hold-s", "0.3",
-                 "--sim-false-offset-n", "10"])
+    code = main(
+        [
+            "calibrate-sensor",
+            "--profile",
+            str(heavy_profile),
+            "--yes",
+            "--out",
+            str(tmp_path / "c.toml"),
+            "--rest-s",
+            "0.5",
+            "--hold-s",
+            "0.3",
+            "--sim-false-offset-n",
+            "10",
+        ]
+    )
     out, _ = capsys.readouterr()
     assert code == 0 and "CONFUSED SENSOR" in out and (tmp_path / "c.toml").is_file()
 
 
 def test_calibrate_sensor_by_hand_against_the_daq_emulator(heavy_profile, tmp_path, capsys):
-    code = main(["calibrate-sensor", "--profile", str(heavy_profile),
-                 "--port", "sim://optoforce?serial=ISE0A129", "--by-hand",
-                 "--yes", "--out", str(tmp_path), "--rest-s", "0.2", "--hold-s", "0.1"])
+    code = main(
+        [
+            "calibrate-sensor",
+            "--profile",
+            str(heavy_profile),
+            "--port",
+            "sim://optoforce?serial=ISE0A129",
+            "--by-hand",
+            "--yes",
+            "--out",
+            str(tmp_path),
+            "--rest-s",
+            "0.2",
+            "--hold-s",
+            "0.1",
+        ]
+    )
     out, err = capsys.readouterr()
     assert code == 0, err
     assert (tmp_path / "ISE0A129.toml").is_file()
@@ -347,7 +402,16 @@ def test_calibrate_sensor_without_a_serial_number_needs_an_explicit_file(heavy_p
     from drivers.optoforce.emulator import PtyEmulator
 
     with PtyEmulator(DaqModel(answers_serial_request=False)) as emu:
-        code = main(["calibrate-sensor", "--profile", str(heavy_profile), "--port", emu.port,
-                     "--by-hand", "--yes"])
+        code = main(
+            [
+                "calibrate-sensor",
+                "--profile",
+                str(heavy_profile),
+                "--port",
+                emu.port,
+                "--by-hand",
+                "--yes",
+            ]
+        )
     _, err = capsys.readouterr()
     assert code == 2 and len(err.strip().splitlines()) == 1 and "--out PATH.toml" in err

@@ -49,10 +49,15 @@ def test_samples_over_virtual_can_are_what_the_daq_sent(ids):
     emu = CanDaqEmulator(ch, model=model, data_id=data_id, config_id=config_id)
     emu.start()
     try:
+
         async def main():
             sensor = CanForceSensor(
-                channel=ch, interface="virtual", data_id=data_id, config_id=config_id,
-                speed=Speed.HZ_1000, filter=Filter.HZ_150,
+                channel=ch,
+                interface="virtual",
+                data_id=data_id,
+                config_id=config_id,
+                speed=Speed.HZ_1000,
+                filter=Filter.HZ_150,
             )
             await sensor.open()
             got = await take(sensor, 30)
@@ -106,6 +111,7 @@ def test_bus_failure_mid_stream_is_device_lost():
     emu = CanDaqEmulator(ch)
     emu.start()
     try:
+
         async def main():
             # A long stale deadline, so the loss (seen within one 50 ms recv) is what ends it.
             sensor = CanForceSensor(

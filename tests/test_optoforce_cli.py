@@ -26,8 +26,20 @@ def emu():
 
 
 def test_stream_json_raw_prints_exactly_what_the_emulator_sent(emu, capsys):
-    code = main(["sensor", "stream", "--port", emu.port, "--count", "25", "--json", "--raw",
-                 "--rate", "1000"])
+    code = main(
+        [
+            "sensor",
+            "stream",
+            "--port",
+            emu.port,
+            "--count",
+            "25",
+            "--json",
+            "--raw",
+            "--rate",
+            "1000",
+        ]
+    )
     out, err = capsys.readouterr()
     assert code == 0
     rows = [json.loads(line) for line in out.splitlines()]
@@ -70,9 +82,20 @@ def test_spy_logs_every_byte_in_hex(emu, capsys):
 
 def test_subprocess_stream_from_the_simulator_url():
     proc = subprocess.run(
-        [str(HAPEX), "sensor", "stream", "--port", "sim://optoforce?serial=SUBPROC1", "--count",
-         "5", "--json", "--raw"],
-        capture_output=True, text=True, timeout=30,
+        [
+            str(HAPEX),
+            "sensor",
+            "stream",
+            "--port",
+            "sim://optoforce?serial=SUBPROC1",
+            "--count",
+            "5",
+            "--json",
+            "--raw",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=30,
     )
     assert proc.returncode == 0, proc.stderr
     rows = [json.loads(line) for line in proc.stdout.splitlines()]
@@ -106,7 +129,9 @@ def test_bad_arguments_and_missing_port_exit_2_with_one_line(args, needle, capsy
 def test_subprocess_missing_port_exits_2_with_one_line():
     proc = subprocess.run(
         [str(HAPEX), "sensor", "stream", "--port", "/dev/ttyNOPE0"],
-        capture_output=True, text=True, timeout=30,
+        capture_output=True,
+        text=True,
+        timeout=30,
     )
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and "/dev/ttyNOPE0" in proc.stderr

@@ -108,7 +108,7 @@ def test_omd45_trailing_partial_frame_is_held_not_reported(omd45):
 
 def test_omd45_decodes_identically_byte_by_byte_and_in_odd_chunks(omd45):
     data, frames, _ = omd45
-    part = data[:16 * 500 + 7 + 5]
+    part = data[: 16 * 500 + 7 + 5]
     expected = [f for f in frames[: 1 + 500]]
     for chunk in (1, 3, 17, 4096):
         got, _ = decode_in_chunks(part, chunk)
@@ -233,7 +233,15 @@ def test_gap_detection_through_the_decoder():
 
 def test_config_frame_matches_the_documented_example():
     assert list(config_frame(Speed.HZ_100, Filter.HZ_15, Zero.REMOVE)) == [
-        170, 0, 50, 3, 10, 4, 0, 0, 237,
+        170,
+        0,
+        50,
+        3,
+        10,
+        4,
+        0,
+        0,
+        237,
     ]
     f = config_frame(Speed.HZ_1000, Filter.NONE, Zero.TARE)
     assert len(f) == 9 and int.from_bytes(f[7:], "big") == 223 + 1 + 0 + 255

@@ -176,6 +176,7 @@ def test_stream_that_stops_raises_stale_within_a_few_periods(emu):
 def test_no_acknowledge_is_a_protocol_error():
     master, slave = os.openpty()  # a serial port with nothing that speaks OptoForce behind it
     try:
+
         async def main():
             sensor = SerialForceSensor(os.ttyname(slave), ack_timeout_s=0.2)
             await sensor.open()
@@ -227,7 +228,9 @@ def test_sim_url_runs_the_emulator_behind_the_real_serial_path():
     assert all(s.raw_counts == sent[s.counter] for s in got)
 
 
-@pytest.mark.parametrize("url", ["sim://optoforce?bogus=1", "sim://x?corrupt=2", "sim://x?serial=SHORT"])
+@pytest.mark.parametrize(
+    "url", ["sim://optoforce?bogus=1", "sim://x?corrupt=2", "sim://x?serial=SHORT"]
+)
 def test_bad_sim_urls_are_refused(url):
     with pytest.raises(ValueError):
         emulator_from_url(url)
@@ -237,6 +240,7 @@ def test_counter_stepping_by_the_speed_divisor_is_not_a_gap():
     emu = PtyEmulator(DaqModel(counter_step_is_divisor=True))
     emu.start()
     try:
+
         async def main():
             sensor = SerialForceSensor(emu.port, speed=Speed.HZ_333)
             await sensor.open()
@@ -258,7 +262,8 @@ def test_emulator_command_line_serves_a_pty_the_driver_can_open():
 
     proc = subprocess.Popen(
         [sys.executable, "-m", "drivers.optoforce.emulator", "--serial", "CLI00001"],
-        stdout=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE,
+        text=True,
     )
     try:
         port = proc.stdout.readline().strip()
@@ -284,6 +289,7 @@ def test_a_daq_that_does_not_report_its_serial_still_streams():
     emu = PtyEmulator(DaqModel(answers_serial_request=False))
     emu.start()
     try:
+
         async def main(require: bool):
             sensor = SerialForceSensor(
                 emu.port, speed=Speed.HZ_1000, ack_timeout_s=0.2, require_serial_number=require
