@@ -135,3 +135,15 @@ def test_subprocess_missing_port_exits_2_with_one_line():
     )
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and "/dev/ttyNOPE0" in proc.stderr
+
+
+def test_port_vanishing_mid_stream_is_one_line_and_exit_3(emu, capsys):
+    import threading
+
+    threading.Timer(0.3, emu.vanish).start()  # the cable is pulled while streaming
+    code = main(["sensor", "stream", "--port", emu.port, "--json"])
+    out, err = capsys.readouterr()
+    assert code == 3
+    assert len(out.splitlines()) >= 10  # it was streaming
+    last = err.strip().splitlines()[-1]
+    assert "device lost" in last and "Traceback" not in err
