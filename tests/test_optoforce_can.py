@@ -45,13 +45,19 @@ def test_samples_over_virtual_can_are_what_the_daq_sent(ids):
     data_id, config_id = ids
     ch = channel()
     sniffer = can.Bus(interface="virtual", channel=ch)
-    emu = CanDaqEmulator(ch, model=DaqModel(serial="CAN00042"), data_id=data_id, config_id=config_id)
+    model = DaqModel(serial="CAN00042")
+    emu = CanDaqEmulator(ch, model=model, data_id=data_id, config_id=config_id)
     emu.start()
     try:
+
         async def main():
             sensor = CanForceSensor(
-                channel=ch, interface="virtual", data_id=data_id, config_id=config_id,
-                speed=Speed.HZ_1000, filter=Filter.HZ_150,
+                channel=ch,
+                interface="virtual",
+                data_id=data_id,
+                config_id=config_id,
+                speed=Speed.HZ_1000,
+                filter=Filter.HZ_150,
             )
             await sensor.open()
             got = await take(sensor, 30)
@@ -105,8 +111,12 @@ def test_bus_failure_mid_stream_is_device_lost():
     emu = CanDaqEmulator(ch)
     emu.start()
     try:
+
         async def main():
-            sensor = CanForceSensor(channel=ch, interface="virtual", speed=Speed.HZ_1000)
+            # A long stale deadline, so the loss (seen within one 50 ms recv) is what ends it.
+            sensor = CanForceSensor(
+                channel=ch, interface="virtual", speed=Speed.HZ_1000, stale_floor_s=2.0
+            )
             await sensor.open()
             await take(sensor, 3)
             sensor._bus.shutdown()  # the adapter goes away under the notifier

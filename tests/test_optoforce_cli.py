@@ -26,8 +26,20 @@ def emu():
 
 
 def test_stream_json_raw_prints_exactly_what_the_emulator_sent(emu, capsys):
-    code = main(["sensor", "stream", "--port", emu.port, "--count", "25", "--json", "--raw",
-                 "--rate", "1000"])
+    code = main(
+        [
+            "sensor",
+            "stream",
+            "--port",
+            emu.port,
+            "--count",
+            "25",
+            "--json",
+            "--raw",
+            "--rate",
+            "1000",
+        ]
+    )
     out, err = capsys.readouterr()
     assert code == 0
     rows = [json.loads(line) for line in out.splitlines()]
@@ -56,15 +68,34 @@ def test_stream_text_mode_names_status_faults(emu, capsys):
 
     emu.model.set_faults(Fault.OVERLOAD_FX)
     assert main(["sensor", "stream", "--port", emu.port, "--count", "3"]) == 0
-    lines = capsys.readouterr().out.splitlines()
+    header, *lines = capsys.readouterr().out.splitlines()
+    assert header.split()[:6] == ["t_s", "counter", "status", "fx", "fy", "fz"]
     assert len(lines) == 3 and all("[overload Fx]" in line for line in lines)
+
+
+def test_spy_logs_every_byte_in_hex(emu, capsys):
+    assert main(["sensor", "stream", "--port", emu.port, "--count", "2", "--spy"]) == 0
+    err = capsys.readouterr().err
+    assert "TX aa 00 32 03 0a 04 00 00 ed" in err  # the documented 100 Hz / 15 Hz config
+    assert "TX ab 00 12 08 00 c5" in err and "RX aa 00 50 01 00 00 fb" in err
 
 
 def test_subprocess_stream_from_the_simulator_url():
     proc = subprocess.run(
-        [str(HAPEX), "sensor", "stream", "--port", "sim://optoforce?serial=SUBPROC1", "--count",
-         "5", "--json", "--raw"],
-        capture_output=True, text=True, timeout=30,
+        [
+            str(HAPEX),
+            "sensor",
+            "stream",
+            "--port",
+            "sim://optoforce?serial=SUBPROC1",
+            "--count",
+            "5",
+            "--json",
+            "--raw",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=30,
     )
     assert proc.returncode == 0, proc.stderr
     rows = [json.loads(line) for line in proc.stdout.splitlines()]
@@ -98,7 +129,21 @@ def test_bad_arguments_and_missing_port_exit_2_with_one_line(args, needle, capsy
 def test_subprocess_missing_port_exits_2_with_one_line():
     proc = subprocess.run(
         [str(HAPEX), "sensor", "stream", "--port", "/dev/ttyNOPE0"],
-        capture_output=True, text=True, timeout=30,
+        capture_output=True,
+        text=True,
+        timeout=30,
     )
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and "/dev/ttyNOPE0" in proc.stderr
+
+
+def test_port_vanishing_mid_stream_is_one_line_and_exit_3(emu, capsys):
+    import threading
+
+    threading.Timer(0.3, emu.vanish).start()  # the cable is pulled while streaming
+    code = main(["sensor", "stream", "--port", emu.port, "--json"])
+    out, err = capsys.readouterr()
+    assert code == 3
+    assert len(out.splitlines()) >= 10  # it was streaming
+    last = err.strip().splitlines()[-1]
+    assert "device lost" in last and "Traceback" not in err

@@ -131,13 +131,13 @@ def test_retare_runs_the_edge_sequence_and_drops_old_frames(emu):
         await take(sensor, 3)
         await sensor.retare()
         got = await take(sensor, 10)
+        tare = emu.model.tare_counts  # (closing sends zero = 0, which removes it)
         await sensor.close()
-        return got
+        return got, tare
 
-    got = run(main())
-    assert emu.model.tare_counts is not None
-    tared = [tuple(r - t for r, t in zip(emu.model.raw_counts(s.counter), emu.model.tare_counts))
-             for s in got]
+    got, tare = run(main())
+    assert tare is not None
+    tared = [tuple(r - t for r, t in zip(emu.model.raw_counts(s.counter), tare)) for s in got]
     assert [s.raw_counts for s in got] == tared
     host = bytes(emu.host_bytes)
     remove = config_frame(Speed.HZ_1000, Filter.HZ_15, Zero.REMOVE)
@@ -176,6 +176,7 @@ def test_stream_that_stops_raises_stale_within_a_few_periods(emu):
 def test_no_acknowledge_is_a_protocol_error():
     master, slave = os.openpty()  # a serial port with nothing that speaks OptoForce behind it
     try:
+
         async def main():
             sensor = SerialForceSensor(os.ttyname(slave), ack_timeout_s=0.2)
             await sensor.open()
@@ -204,7 +205,7 @@ def test_second_opener_is_told_the_port_is_busy(emu):
 def test_permission_denied_names_the_dialout_group(monkeypatch):
     # Tests run as root here, so the kernel's EACCES is reproduced at pyserial's boundary.
     def refuse(self):
-        raise serial.SerialException(errno.EACCES, "could not open port: [Errno 13] Permission denied")
+        raise serial.SerialException(errno.EACCES, "could not open port: Permission denied")
 
     monkeypatch.setattr(serial.Serial, "open", refuse)
     with pytest.raises(DevicePermissionError, match="dialout"):
@@ -227,7 +228,80 @@ def test_sim_url_runs_the_emulator_behind_the_real_serial_path():
     assert all(s.raw_counts == sent[s.counter] for s in got)
 
 
-@pytest.mark.parametrize("url", ["sim://optoforce?bogus=1", "sim://x?corrupt=2", "sim://x?serial=SHORT"])
+@pytest.mark.parametrize(
+    "url", ["sim://optoforce?bogus=1", "sim://x?corrupt=2", "sim://x?serial=SHORT"]
+)
 def test_bad_sim_urls_are_refused(url):
     with pytest.raises(ValueError):
         emulator_from_url(url)
+
+
+def test_counter_stepping_by_the_speed_divisor_is_not_a_gap():
+    emu = PtyEmulator(DaqModel(counter_step_is_divisor=True))
+    emu.start()
+    try:
+
+        async def main():
+            sensor = SerialForceSensor(emu.port, speed=Speed.HZ_333)
+            await sensor.open()
+            got = await take(sensor, 12)
+            await sensor.close()
+            return sensor, got
+
+        sensor, got = run(main())
+    finally:
+        emu.stop()
+    steps = {(b.counter - a.counter) % 65536 for a, b in zip(got, got[1:])}
+    assert steps == {3}
+    assert sensor.stats.counter.step == 3 and sensor.stats.gaps == 0
+
+
+def test_emulator_command_line_serves_a_pty_the_driver_can_open():
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "drivers.optoforce.emulator", "--serial", "CLI00001"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        port = proc.stdout.readline().strip()
+        assert port.startswith("/dev/")
+
+        async def main():
+            sensor = SerialForceSensor(port, speed=Speed.HZ_1000)
+            await sensor.open()
+            got = await take(sensor, 5)
+            await sensor.close()
+            return sensor.serial_number, got
+
+        serial_number, got = run(main())
+        assert serial_number == "CLI00001" and len(got) == 5
+        model = DaqModel()
+        assert all(s.raw_counts == model.expected_counts(s.counter) for s in got)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=5)
+
+
+def test_a_daq_that_does_not_report_its_serial_still_streams():
+    emu = PtyEmulator(DaqModel(answers_serial_request=False))
+    emu.start()
+    try:
+
+        async def main(require: bool):
+            sensor = SerialForceSensor(
+                emu.port, speed=Speed.HZ_1000, ack_timeout_s=0.2, require_serial_number=require
+            )
+            await sensor.open()
+            got = await take(sensor, 3)
+            await sensor.close()
+            return sensor.serial_number, got
+
+        serial_number, got = run(main(False))
+        assert serial_number is None and len(got) == 3
+        with pytest.raises(ProtocolError, match="serial number"):
+            run(main(True))
+    finally:
+        emu.stop()

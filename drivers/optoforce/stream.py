@@ -13,7 +13,7 @@ from collections import deque
 from collections.abc import AsyncIterator, Callable
 
 from drivers.clock import ClockLike
-from drivers.errors import DeviceLost, DriverError, ProtocolError
+from drivers.errors import DriverError, ProtocolError
 from drivers.optoforce.protocol import (
     ConfigAck,
     DataFrame,
@@ -21,8 +21,8 @@ from drivers.optoforce.protocol import (
     DropBuffered,
     Filter,
     FrameDecoder,
-    SerialNumberReply,
     Send,
+    SerialNumberReply,
     Speed,
     Wait,
     Zero,
@@ -51,7 +51,8 @@ class DaqStream(ForceSensor):
     """A :class:`ForceSensor` for an OptoForce DAQ behind some byte link.
 
     ``stale_after_periods``: no valid data frame within this many sample periods (at least
-    ``stale_floor_s``) raises StaleStream from :meth:`samples`. ``report`` turns counts into newtons (per axis).
+    ``stale_floor_s``) raises StaleStream from :meth:`samples`. ``report`` turns counts into
+    newtons (per axis).
     """
 
     def __init__(
@@ -64,17 +65,19 @@ class DaqStream(ForceSensor):
         stale_floor_s: float = 0.05,
         ack_timeout_s: float = 0.5,
         spy: Spy | None = None,
+        require_serial_number: bool = False,
     ) -> None:
         if speed is Speed.STOP:
             raise ValueError("speed STOP streams nothing; choose a rate")
-        self.speed = speed
-        self.filter = filter
+        self.speed: Speed = speed
+        self.filter: Filter = filter
         self.report = report
         self.clock: ClockLike = clock or MonotonicClock()
         self.stale_after_periods = max(1, stale_after_periods)
         self.stale_floor_s = stale_floor_s
         self.ack_timeout_s = ack_timeout_s
         self.spy = spy
+        self.require_serial_number = require_serial_number
         self.decoder = FrameDecoder()
         self.serial_number: str | None = None
         self.overruns = 0
@@ -115,7 +118,8 @@ class DaqStream(ForceSensor):
                 fx, fy, fz = self.report.to_newtons(counts)
                 if len(self._queue) == self._queue.maxlen:
                     self.overruns += 1
-                self._queue.append(ForceSample(t_s, frame.counter, frame.status, fx, fy, fz, counts))
+                sample = ForceSample(t_s, frame.counter, frame.status, fx, fy, fz, counts)
+                self._queue.append(sample)
             elif isinstance(frame, ConfigAck):
                 # Samples before the acknowledge belong to the previous configuration.
                 self._queue.clear()
@@ -150,7 +154,7 @@ class DaqStream(ForceSensor):
             self._wakeup.clear()
             try:
                 await asyncio.wait_for(self._wakeup.wait(), remaining)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 pass
         return pending.popleft()
 
@@ -178,7 +182,12 @@ class DaqStream(ForceSensor):
         self._is_open = True
         try:
             await self.configure(self.speed, self.filter)
-            self.serial_number = await self.read_serial_number()
+            try:
+                self.serial_number = await self.read_serial_number()
+            except ProtocolError:
+                if self.require_serial_number:
+                    raise
+                self.serial_number = None  # streams fine; calibration files need the serial
         except BaseException:
             await self.close()
             raise
@@ -200,7 +209,9 @@ class DaqStream(ForceSensor):
         self._send(config_frame(speed, filter, zero))
         ack = await self._wait_for(self._acks, self.ack_timeout_s, "configuration acknowledge")
         if not ack.ok:
-            raise ProtocolError(f"{self.port_name}: DAQ refused the configuration (code {ack.error_code})")
+            raise ProtocolError(
+                f"{self.port_name}: DAQ refused the configuration (code {ack.error_code})"
+            )
         self.speed, self.filter = speed, filter
 
     async def read_serial_number(self) -> str:
@@ -210,16 +221,27 @@ class DaqStream(ForceSensor):
         return serial
 
     async def retare(self) -> None:
-        """Edge-triggered tare on the current reading (stick at rest!), then drop old frames."""
+        """Edge-triggered tare on the current reading (stick at rest!), then drop old frames.
+
+        Each configuration frame waits for its acknowledge. The acknowledge travels inside the
+        data stream, so every frame measured before the new tare arrives before it: dropping
+        the queue at the last acknowledge drops exactly the pre-tare frames.
+        """
         for step in retare_sequence(self.speed, self.filter):
             if isinstance(step, Send):
+                self._acks.clear()
                 self._send(step.data)
+                ack = await self._wait_for(self._acks, self.ack_timeout_s, "tare acknowledge")
+                if not ack.ok:
+                    raise ProtocolError(
+                        f"{self.port_name}: DAQ refused the tare (code {ack.error_code})"
+                    )
             elif isinstance(step, Wait):
                 await asyncio.sleep(step.duration_s)
             elif isinstance(step, DropBuffered):
-                self.decoder.clear()
+                # The acknowledge already dropped every pre-tare sample; this also drops the
+                # few taken while the tare settled.
                 self._queue.clear()
-        self._acks.clear()
         self._raise_if_lost()
 
     def samples(self) -> AsyncIterator[ForceSample]:
