@@ -144,8 +144,9 @@ class GridConfig:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.cell_size_m) and self.cell_size_m > 0.0):
             raise ConfigError(f"[grid] cell_size_m must be positive, got {self.cell_size_m}")
-        if not all(math.isfinite(v) for v in (self.first_layer_x_m, self.bottom_z_m,
-                                               self.center_y_m)):
+        if not all(
+            math.isfinite(v) for v in (self.first_layer_x_m, self.bottom_z_m, self.center_y_m)
+        ):
             raise ConfigError("[grid] placement must be finite numbers of metres")
         if min(self.shape) < 1:
             raise ConfigError(f"[grid] shape must be at least 1 cell per axis, got {self.shape}")

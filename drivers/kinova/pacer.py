@@ -24,22 +24,35 @@ class VelocityPacer:
         self._arm = arm
         self._stale_after_s = stale_after_s
         self._command: tuple[float, ...] = ZERO
+        self._then: tuple[float, ...] | None = None
         self._command_time_s: float | None = None
         self.sent_count = 0
         self.stale_count = 0
         self.last_sent: tuple[float, ...] = ZERO
         self.last_cycle_s: float | None = None
 
-    def set_command(self, qd_rad_s: Sequence[float], now_s: float) -> None:
-        """A new joint-velocity command from the control loop, valid from ``now_s``."""
-        if len(qd_rad_s) != DOF:
-            raise ValueError(f"expected {DOF} joint velocities, got {len(qd_rad_s)}")
+    def set_command(
+        self,
+        qd_rad_s: Sequence[float],
+        now_s: float,
+        then_rad_s: Sequence[float] | None = None,
+    ) -> None:
+        """A new joint-velocity command from the control loop, valid from ``now_s``.
+
+        With ``then_rad_s``, the first cycle sends ``qd_rad_s`` and later cycles ``then_rad_s``:
+        a control step spanning two firmware cycles can ramp its velocity across them, so the
+        firmware sees half the velocity change per cycle.
+        """
+        if len(qd_rad_s) != DOF or (then_rad_s is not None and len(then_rad_s) != DOF):
+            raise ValueError(f"expected {DOF} joint velocities")
         self._command = tuple(float(v) for v in qd_rad_s)
+        self._then = None if then_rad_s is None else tuple(float(v) for v in then_rad_s)
         self._command_time_s = now_s
 
     def zero(self, now_s: float) -> None:
         """Command zero velocity from now on (also what happens when commands stop)."""
         self._command = ZERO
+        self._then = None
         self._command_time_s = now_s
 
     def current(self, now_s: float) -> tuple[float, ...]:
@@ -54,6 +67,8 @@ class VelocityPacer:
         if point is ZERO and self._command is not ZERO:
             self.stale_count += 1
         self._arm.send_joint_velocity_point(point)
+        if point is not ZERO and self._then is not None:
+            self._command, self._then = self._then, None
         self.sent_count += 1
         self.last_sent = point
         self.last_cycle_s = now_s

@@ -193,9 +193,7 @@ class CollisionScene:
             return False
         blocked = self._blocked
         if (w1 - w0 + 1) * (h1 - h0 + 1) * (d1 - d0 + 1) > len(blocked):
-            return any(
-                w0 <= w <= w1 and h0 <= h <= h1 and d0 <= d <= d1 for (w, h, d) in blocked
-            )
+            return any(w0 <= w <= w1 and h0 <= h <= h1 and d0 <= d <= d1 for (w, h, d) in blocked)
         return any(
             (w, h, d) in blocked
             for d in range(d0, d1 + 1)
@@ -260,9 +258,7 @@ class CollisionScene:
             obj = self._capsule_object(cap)
             if near_cells:
                 found.clear()
-                self._cells_manager.collide(
-                    obj, fcl.CollisionData(request=self._request), on_cell
-                )
+                self._cells_manager.collide(obj, fcl.CollisionData(request=self._request), on_cell)
                 is_stick = _part_name(cap) in self._stick_parts
                 for idx in found:
                     if is_stick and idx in open_cells:

@@ -122,9 +122,7 @@ def lower_bound_cells(
     grid: GridSpec, occupied: Set[Index], in_reach: Set[Index], start: Index
 ) -> int:
     free = reachable_free(grid, occupied, in_reach, start)
-    bordering = {
-        n for c in free for n in grid.neighbours6(c) if n in occupied and n in in_reach
-    }
+    bordering = {n for c in free for n in grid.neighbours6(c) if n in occupied and n in in_reach}
     return len(free) - 1 + len(bordering)
 
 

@@ -20,6 +20,7 @@ from ruckig import InputParameter, Result, Ruckig, Synchronization, Trajectory
 from hapex.errors import KinematicsError
 
 _EPS = 1e-6
+_MIN_SHARE = 0.05
 
 
 @dataclass(frozen=True)
@@ -59,7 +60,9 @@ class LineReference:
         self.start_m = p0
         self.target_m = p1
         self.direction = u
-        share = np.maximum(np.abs(u), _EPS)
+        # Per-axis share of the path limits, floored: an axis the line barely uses may still
+        # carry some velocity from a previous segment, and must be able to shed it quickly.
+        share = np.maximum(np.abs(u), _MIN_SHARE)
         inp = InputParameter(3)
         inp.current_position = p0.tolist()
         inp.current_velocity = v0.tolist()

@@ -211,7 +211,13 @@ def run_bench(profile: Profile, real_clock: bool = True) -> dict[str, Any]:
         r.pop("compute_s", None)
 
     def worst(rows: list[dict[str, Any]], key: str) -> float | None:
-        vals = [r[key] for r in rows if r.get("reached") and r.get(key) is not None]
+        """Worst over the moves that ran their whole line (reached, or ended off target);
+        a move stopped early for a singularity is reported on its own row."""
+        vals = [
+            r[key]
+            for r in rows
+            if r.get(key) is not None and "singular" not in str(r.get("reason", ""))
+        ]
         return max(vals) if vals else None
 
     reactions = [c["reaction_s"] for c in contacts if c["reaction_s"] is not None]

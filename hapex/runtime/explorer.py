@@ -457,8 +457,11 @@ class Explorer:
                     q_launch = self.reach.q_of(step.launch)
                     if q_launch is not None:
                         chk = check_line(
-                            self.rig.model, self.rig.scene, q_launch,
-                            self.center(step.target), frozenset({step.target}),
+                            self.rig.model,
+                            self.rig.scene,
+                            q_launch,
+                            self.center(step.target),
+                            frozenset({step.target}),
                         )
                         if not chk.ok:
                             self._defer(step.target, chk.detail)

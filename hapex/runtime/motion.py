@@ -129,6 +129,9 @@ class MotionExecutor:
         self.tool_path_m = 0.0
         self._last_tip: np.ndarray | None = None
         self.settle_timeout_s = 3.0
+        self.observer_gain = 0.3
+        self.joint_accel_share = 0.5
+        self._counts_rad = np.asarray(arm.limits.encoder_resolution_rad, dtype=float)
         # The second level of the dead-man: a step starting this late stops the move.
         self.watchdog_s = period_s
         # Ground truth (simulated rig only): the true tip position, for benchmarks.
@@ -158,6 +161,36 @@ class MotionExecutor:
                     tuple(float(v) for v in ref),  # type: ignore[arg-type]
                 )
             )
+
+    def _observe(
+        self, q_meas: np.ndarray, q_prev: np.ndarray | None, qd_sent: np.ndarray
+    ) -> np.ndarray:
+        """Joint estimate between encoder counts: predict with the velocity sent over the last
+        period, correct towards the (coarsely quantised) measurement. A prediction more than a
+        few counts off the measurement is dropped for the measurement (the arm did not do what
+        was sent)."""
+        if q_prev is None or self.observer_gain >= 1.0:
+            return q_meas
+        q_pred = q_prev + qd_sent * self.period_s
+        err = q_meas - q_pred
+        if float(np.max(np.abs(err) / self._counts_rad)) > 4.0:
+            return q_meas
+        return q_pred + self.observer_gain * err
+
+    def path_accel_mps2(self, q: np.ndarray, direction: np.ndarray) -> float:
+        """The path acceleration limit for a line from ``q`` along ``direction``: the profile's
+        Cartesian limit, lowered so that no joint needs more than ``joint_accel_share`` of the
+        firmware's acceleration limit (which would truncate the command)."""
+        n = float(np.linalg.norm(direction))
+        if n < 1e-9:
+            return self.accel_mps2
+        twist = np.zeros(6)
+        twist[:3] = direction / n
+        J = self.model.tip_jacobian(q)  # type: ignore[attr-defined]
+        qdd_per_mps2 = np.abs(np.linalg.lstsq(J, twist, rcond=None)[0])
+        limit = np.asarray(self.arm.limits.accel_rad_s2) * self.joint_accel_share
+        worst = float(np.max(qdd_per_mps2 / limit))
+        return self.accel_mps2 if worst <= 0 else min(self.accel_mps2, 1.0 / worst)
 
     # -- safety checks --------------------------------------------------------------------------
     def predict_collision(self, q_next: np.ndarray, open_cells: frozenset[Index]) -> str | None:
@@ -194,7 +227,7 @@ class MotionExecutor:
         target = np.asarray(target_m, dtype=float)
         q = self.measured_q()
         start = self.tip_m(q)
-        limits = PathLimits(speed_mps, self.accel_mps2, self.jerk_mps3)
+        limits = PathLimits(speed_mps, self.path_accel_mps2(q, target - start), self.jerk_mps3)
         ref = LineReference(start, target, limits)
         outcome = MoveOutcome(kind, False, start, start, target)
         if self.latch.tripped:
@@ -209,6 +242,8 @@ class MotionExecutor:
         settle_deadline: float | None = None
         open_now = open_cells
         pending: list[np.ndarray] = []  # targets passed through by extension
+        q_est: np.ndarray | None = None
+        qd_sent = np.zeros(6)
         while True:
             t_k = t0 + k * self.period_s
             await self.clock.sleep_until(t_k)
@@ -227,7 +262,8 @@ class MotionExecutor:
                 )
                 break
             w0 = time.perf_counter()
-            q = self.measured_q()
+            q = self._observe(self.measured_q(), q_est, qd_sent)
+            q_est = q
             tip = self.tip_m(q)
             # Latency: the measured joints are up to one firmware cycle old, and the command
             # acts over the next two cycles. Compare with the reference where the measurement
@@ -301,8 +337,13 @@ class MotionExecutor:
                 break
             if self.latch.tripped:  # a contact may have arrived meanwhile
                 break
-            self.pacer.set_command(step.qd_rad_s, self.clock.now_s())
+            # Two firmware cycles per step: ramp across them around the step's velocity.
+            delta = 0.25 * (step.qd_rad_s - self._last_qd)
+            self.pacer.set_command(
+                step.qd_rad_s - delta, self.clock.now_s(), then_rad_s=step.qd_rad_s + delta
+            )
             self._last_qd = step.qd_rad_s
+            qd_sent = step.qd_rad_s
             outcome.min_speed_scale = min(outcome.min_speed_scale, step.speed_scale)
             tau += self.period_s * step.speed_scale
             self.step_compute_s.append(time.perf_counter() - w0)

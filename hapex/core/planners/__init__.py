@@ -27,9 +27,7 @@ def make_planner(name: str, grid: GridSpec, seed: int = 0) -> Planner:
     try:
         cls = PLANNERS[name]
     except KeyError:
-        raise UserError(
-            f"unknown planner {name!r} (available: {', '.join(PLANNERS)})"
-        ) from None
+        raise UserError(f"unknown planner {name!r} (available: {', '.join(PLANNERS)})") from None
     return cls(grid, seed)
 
 

@@ -218,9 +218,7 @@ def straighten(cells: ExplorationMap, step: Step) -> Step:
     return Step(step.target, straightest_path(cells, step.path[0], step.launch))
 
 
-def current_layer(
-    cells: ExplorationMap, in_reach: Set[Index]
-) -> int | None:
+def current_layer(cells: ExplorationMap, in_reach: Set[Index]) -> int | None:
     """The nearest vertical layer that still holds an approachable unknown cell, or None."""
     front = frontier(cells, in_reach)
     if not front:
@@ -241,9 +239,7 @@ class Planner(ABC):
         self.rng = random.Random(seed)
 
     @abstractmethod
-    def next_step(
-        self, cells: ExplorationMap, current: Index, in_reach: Set[Index]
-    ) -> Step | None:
+    def next_step(self, cells: ExplorationMap, current: Index, in_reach: Set[Index]) -> Step | None:
         """The next cell to probe from ``current`` and the way there; None when done."""
 
 

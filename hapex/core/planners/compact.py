@@ -55,9 +55,7 @@ class CompactPlanner(Planner):
         tied.sort()
         return tied[0] if len(tied) == 1 else self.rng.choice(tied)
 
-    def next_step(
-        self, cells: ExplorationMap, current: Index, in_reach: Set[Index]
-    ) -> Step | None:
+    def next_step(self, cells: ExplorationMap, current: Index, in_reach: Set[Index]) -> Step | None:
         layer = current_layer(cells, in_reach)
         if layer is None:
             return None

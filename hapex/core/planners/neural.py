@@ -114,9 +114,7 @@ class NeuralPlanner(Planner):
                 out[w, h] = -e
         return out
 
-    def next_step(
-        self, cells: ExplorationMap, current: Index, in_reach: Set[Index]
-    ) -> Step | None:
+    def next_step(self, cells: ExplorationMap, current: Index, in_reach: Set[Index]) -> Step | None:
         layer = current_layer(cells, in_reach)
         if layer is None:
             return None

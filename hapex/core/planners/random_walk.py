@@ -25,9 +25,7 @@ from hapex.core.planners.base import (
 class RandomPlanner(Planner):
     name = "random"
 
-    def next_step(
-        self, cells: ExplorationMap, current: Index, in_reach: Set[Index]
-    ) -> Step | None:
+    def next_step(self, cells: ExplorationMap, current: Index, in_reach: Set[Index]) -> Step | None:
         layer = current_layer(cells, in_reach)
         if layer is None:
             return None

@@ -140,9 +140,7 @@ class SweepPlanner(Planner):
 
     # -- decision --------------------------------------------------------------------------
 
-    def next_step(
-        self, cells: ExplorationMap, current: Index, in_reach: Set[Index]
-    ) -> Step | None:
+    def next_step(self, cells: ExplorationMap, current: Index, in_reach: Set[Index]) -> Step | None:
         layer = current_layer(cells, in_reach)
         if layer is None:
             return None
@@ -176,4 +174,3 @@ class SweepPlanner(Planner):
             return None
         self.heading = delta(best.launch, best.target)
         return straighten(cells, best)
-
