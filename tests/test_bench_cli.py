@@ -8,8 +8,7 @@ from pathlib import Path
 import pytest
 
 from hapex.cli.app import main
-from hapex.cli.bench import bench_app, thesis_figure, thesis_setups
-from hapex.config import GridConfig
+from hapex.cli.bench import THESIS_GRID, bench_app, thesis_figure, thesis_setups
 
 
 def run_json(capsys, *args):
@@ -33,7 +32,7 @@ def test_json_has_one_object_per_planner_world_and_trial(capsys):
 
 
 def test_default_is_the_thesis_table_6_1():
-    setups = thesis_setups(GridConfig())
+    setups = thesis_setups(THESIS_GRID)
     assert [(s.name, s.grid.shape) for s in setups] == [("2D", (10, 10, 1)), ("3D", (10, 10, 5))]
     assert setups[0].grid.origin_m == pytest.approx((0.6, -0.5, 0.1))  # the layer d = 1
     assert thesis_figure("compact", "3D", "thesis-benchmark") == 56.3
