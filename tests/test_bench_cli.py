@@ -89,3 +89,12 @@ def test_through_the_installed_command():
     runs = json.loads(out.stdout.strip().splitlines()[-1])
     assert [r["world"] for r in runs] == ["empty", "thesis-benchmark"]
     assert runs[0]["grid_path_m"] == pytest.approx(1.7)
+
+
+def test_random_worlds_option_adds_seeded_worlds(capsys):
+    runs = run_json(capsys, "--grid", "4x4x2", "--planner", "sweep", "--world", "empty",
+                    "--random-worlds", "3", "--seed", "10")  # fmt: skip
+    assert [r["world"] for r in runs] == ["empty", "random-10", "random-11", "random-12"]
+    for r in runs:
+        assert r["cells"]["unknown"] == 0
+        assert r["grid_path_m"] >= r["lower_bound_m"] - 1e-9

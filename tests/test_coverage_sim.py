@@ -146,3 +146,19 @@ def test_summary_has_the_bench_fields():
                 "moves", "bumps", "transits", "lower_bound_m", "cells"):  # fmt: skip
         assert key in s
     assert s["grid"] == "3x3x1" and s["seed"] == 2 and s["cells"]["free"] == 9
+
+
+def test_random_worlds_are_seeded_on_cell_boundaries_and_keep_the_start_free():
+    from hapex.core.coverage_sim import random_world
+
+    g = GridConfig(cell_size_m=0.1, first_layer_x_m=0.5, bottom_z_m=0.1).spec((6, 5, 3))
+    a, b = random_world(g, 3), random_world(g, 3)
+    assert a == b and a.name == "random-3"
+    assert random_world(g, 4) != a
+    for seed in range(20):
+        w = random_world(g, seed)
+        assert 1 <= len(w.boxes) <= 4 or not w.boxes
+        assert (0, 0, 0) not in occupied_cells(g, w)
+        for box in w.boxes:  # whole cells only
+            for v, o in zip(box.min_m + box.max_m, g.origin_m + g.origin_m, strict=True):
+                assert ((v - o) / 0.1) == pytest.approx(round((v - o) / 0.1), abs=1e-9)

@@ -275,11 +275,40 @@ def test_sweep_is_within_ten_percent_of_the_bound_and_beats_compact_in_3d():
     assert sweep.grid_path_m < min(compact)
 
 
-def test_sweep_beats_compact_on_the_thesis_2d_benchmark():
+def test_sweep_is_within_ten_percent_of_the_bound_and_beats_compact_in_2d():
     s = THESIS.cell_size_m
     g = GridSpec.placed((10, 10, 1), s, THESIS.first_layer_x_m + s, THESIS.bottom_z_m)
     world = load_world("thesis-benchmark")
     sweep = simulate(make_planner("sweep", g), world, g)
+    assert sweep.grid_path_m <= 1.10 * sweep.lower_bound_m
     compact = [simulate(CompactPlanner(g, seed), world, g).grid_path_m for seed in range(5)]
-    assert sweep.grid_path_m < sum(compact) / len(compact)
-    assert sweep.transits < 7
+    assert sweep.grid_path_m < min(compact)
+
+
+def test_sweep_counts_the_grid_edge_as_a_closed_side():
+    g = layer(3, 3)
+    m = ExplorationMap(g)
+    p = make_planner("sweep", g)
+    assert p.closed_sides(m, (0, 0, 0)) == 2  # corner: two edges
+    assert p.closed_sides(m, (1, 0, 0)) == 1
+    assert p.closed_sides(m, (1, 1, 0)) == 0
+    m.classify((0, 1, 0), CellState.OCCUPIED)
+    assert p.closed_sides(m, (1, 1, 0)) == 1
+
+
+def test_sweep_bumps_what_continues_a_known_obstacle_before_moving_on():
+    # 4x3x2 grid: layer 0 known, free but for (2,1,0); the tool in (1,1,1). Behind the
+    # occupied (2,1,0), (2,1,1) is probably solid too (obstacles extend in depth): it is
+    # probed first, while the tool is next to it.
+    g = GridSpec((4, 3, 2), 0.1, (0.5, -0.2, 0.1))
+    m = ExplorationMap(g)
+    for c in m.layer(0):
+        if c != (2, 1, 0):
+            m.classify(c, CellState.FREE)
+    m.classify((2, 1, 0), CellState.OCCUPIED)
+    m.classify((1, 1, 1), CellState.FREE)
+    p = make_planner("sweep", g)
+    assert p.likely_occupied(m, (1, 1, 1), (2, 1, 1))
+    assert not p.likely_occupied(m, (1, 1, 1), (1, 2, 1))
+    step = p.next_step(m, (1, 1, 1), frozenset(g.indices()))
+    assert step == Step((2, 1, 1), ((1, 1, 1),))

@@ -20,7 +20,7 @@ from typing import Annotated
 import typer
 
 from hapex.config import GridConfig, available_profiles, load_profile
-from hapex.core.coverage_sim import CoverageResult, simulate
+from hapex.core.coverage_sim import CoverageResult, random_world, simulate
 from hapex.core.grid import GridSpec, parse_grid
 from hapex.core.planners import PLANNERS, make_planner
 from hapex.core.world import World, load_world
@@ -119,7 +119,7 @@ def _table(runs: list[tuple[Setup, CoverageResult]], geometry_name: str, seed: i
 
     table = Table(
         title=f"Coverage on the grid alone ({geometry_name}; first seed {seed})",
-        caption="path: mean over the runs; over: mean path above the lower bound",
+        caption="path, bound: means over the runs; over: mean of each run's path above its bound",
         box=box.SIMPLE,
         pad_edge=False,
     )
@@ -128,11 +128,13 @@ def _table(runs: list[tuple[Setup, CoverageResult]], geometry_name: str, seed: i
         table.add_column(col, justify="left" if col in ("set-up", "world", "planner") else "right")
     groups: dict[tuple[str, str, str, str], list[CoverageResult]] = {}
     for setup, r in runs:
-        groups.setdefault((setup.name, r.grid.format_shape(), r.world, r.planner), []).append(r)
+        world_key = "random worlds" if r.world.startswith("random-") else r.world
+        groups.setdefault((setup.name, r.grid.format_shape(), world_key, r.planner), []).append(r)
     for (setup_name, shape, world, planner), rs in groups.items():
         paths = [r.grid_path_m for r in rs]
         mean = statistics.mean(paths)
-        lb = rs[0].lower_bound_m
+        lb = statistics.mean(r.lower_bound_m for r in rs)
+        over = [r.grid_path_m / r.lower_bound_m - 1.0 for r in rs if r.lower_bound_m > 0]
         thesis = thesis_figure(planner, setup_name, world)
         table.add_row(
             shape if setup_name == "custom" else f"{setup_name} {shape}",
@@ -142,7 +144,7 @@ def _table(runs: list[tuple[Setup, CoverageResult]], geometry_name: str, seed: i
             f"{mean:.2f}",
             f"{min(paths):.1f}-{max(paths):.1f}" if len(rs) > 1 else "",
             f"{lb:.1f}",
-            f"{100.0 * (mean / lb - 1.0):+.1f}%" if lb > 0 else "",
+            f"{100.0 * statistics.mean(over):+.1f}%" if over else "",
             f"{statistics.mean(r.bumps for r in rs):.0f}",
             f"{statistics.mean(r.transits for r in rs):.3g}",
             "" if thesis is None else f"{thesis:g}",
@@ -188,6 +190,13 @@ def coverage(
         str | None,
         typer.Option("--profile", help="Profile for the grid geometry (default: thesis)."),
     ] = None,
+    random_worlds: Annotated[
+        int,
+        typer.Option(
+            "--random-worlds",
+            help="Also run N seeded random box worlds (random-<seed>, seeds from --seed).",
+        ),
+    ] = 0,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON list.")] = False,
 ) -> None:
     """Run the coverage planners on the grid alone (no arm; the thesis's section 6.2)."""
@@ -195,6 +204,8 @@ def coverage(
         raise UserError("--trials must be at least 1")
     if start_layer < 0:
         raise UserError("--start-layer must not be negative")
+    if random_worlds < 0:
+        raise UserError("--random-worlds must not be negative")
     planners = list(planner or DEFAULT_PLANNERS)
     for name in planners:
         if name not in PLANNERS:
@@ -217,6 +228,9 @@ def coverage(
         setups = [Setup("custom", spec)]
     worlds = [load_world(w) for w in (world or default_worlds)]
     runs = run_coverage(setups, worlds, planners, seed, trials)
+    for setup in setups:
+        randoms = [random_world(setup.grid, seed + k) for k in range(random_worlds)]
+        runs += run_coverage([setup], randoms, planners, seed, trials)
     if as_json:
         print(json.dumps([_record(setup, r) for setup, r in runs]))
     else:

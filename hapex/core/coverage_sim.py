@@ -28,6 +28,7 @@ Pure and deterministic for a given seed.
 
 from __future__ import annotations
 
+import random
 from collections import deque
 from collections.abc import Set
 from dataclasses import dataclass
@@ -35,7 +36,7 @@ from dataclasses import dataclass
 from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.map import ExplorationMap
 from hapex.core.planners.base import Planner, Step, check_step
-from hapex.core.world import World
+from hapex.core.world import Box, World
 from hapex.errors import UserError
 
 DEFAULT_START: Index = (0, 0, 0)
@@ -103,6 +104,33 @@ def occupied_cells(grid: GridSpec, world: World) -> frozenset[Index]:
     return frozenset(i for i in grid.indices() if world.occupies(*grid.cell_bounds_m(i)))
 
 
+def random_world(grid: GridSpec, seed: int, max_boxes: int = 4, max_side_cells: int = 4) -> World:
+    """A world of 1..``max_boxes`` random boxes on the cell boundaries of ``grid``.
+
+    Each box spans 1..``max_side_cells`` cells along every axis; the start cell ``(0, 0, 0)``
+    is kept free. Deterministic for a given seed (named ``random-<seed>``).
+    """
+    rng = random.Random(seed)
+    boxes = []
+    for k in range(rng.randint(1, max_boxes)):
+        lo = [rng.randrange(n) for n in grid.shape]
+        if lo == [0, 0, 0]:
+            lo[0] = min(1, grid.shape[0] - 1)
+        hi = [
+            min(n, a + rng.randint(1, max_side_cells)) - 1
+            for a, n in zip(lo, grid.shape, strict=True)
+        ]
+        lo_m = grid.cell_bounds_m((lo[0], lo[1], lo[2]))[0]
+        hi_m = grid.cell_bounds_m((hi[0], hi[1], hi[2]))[1]
+        boxes.append(Box(lo_m, hi_m, f"box{k + 1}"))
+    world = World(f"random-{seed}", tuple(boxes))
+    if world.occupies(*grid.cell_bounds_m(DEFAULT_START)):
+        world = World(
+            world.name, tuple(b for b in boxes if not b.contains(grid.center_m(DEFAULT_START)))
+        )
+    return world
+
+
 def reachable_free(
     grid: GridSpec, occupied: Set[Index], in_reach: Set[Index], start: Index
 ) -> set[Index]:
@@ -122,9 +150,7 @@ def lower_bound_cells(
     grid: GridSpec, occupied: Set[Index], in_reach: Set[Index], start: Index
 ) -> int:
     free = reachable_free(grid, occupied, in_reach, start)
-    bordering = {
-        n for c in free for n in grid.neighbours6(c) if n in occupied and n in in_reach
-    }
+    bordering = {n for c in free for n in grid.neighbours6(c) if n in occupied and n in in_reach}
     return len(free) - 1 + len(bordering)
 
 

@@ -13,11 +13,17 @@ known: transits. ``sweep`` is built to need few and short ones:
    it continues a known obstacle in a straight line (the occupied cell two steps away along the
    probe direction, or the neighbour in the previous layer at the same width and height:
    obstacles extend in depth).
-3. *Keep the unknown in one piece.* Prefer the probe that does not cut the layer's remaining
-   unknown cells into separate pockets (each pocket left behind costs a transit back), then the
-   cell with the most classified in-layer neighbours (the compact heuristic's f: hug what is
-   known, do not leave holes).
-4. *Sweep.* Remaining ties go to the boustrophedon order: keep the heading, then the lower row.
+3. *Keep the unknown in one piece.* Prefer the probe that does not cut the layer's open cells
+   into separate pockets (each pocket left behind costs a transit back). Open cells are the
+   unknown ones, except those whose neighbour in the previous layer is occupied: those are
+   probably solid too, so a pocket walled in by them is a pocket all the same. Pockets whose
+   every cell touches a known obstacle look like obstacle interior and do not count.
+4. *Hug what is known* (Warnsdorff's rule, in Pohl's form, as the thesis's section 4.3 relates
+   it): prefer the cell with the most closed in-layer sides, a side being closed when the
+   neighbour there is classified (the compact heuristic's f) or is beyond the grid's edge (the
+   thesis's f counts edge cells as ordinary; counting the edge keeps the unexplored region from
+   leaving strips along the boundary).
+5. *Sweep.* Remaining ties go to the boustrophedon order: keep the heading, then the lower row.
 
 Layers are covered nearest first (``d = 0``), as in the thesis, and the next layer starts where
 the last one ended. Deterministic: no random choice (the seed is unused).
@@ -77,13 +83,22 @@ class SweepPlanner(Planner):
                 return True
         return False
 
-    def f(self, cells: ExplorationMap, x: Index) -> int:
-        return sum(1 for n in layer_neighbours(self.grid, x) if not cells.is_unknown(n))
+    def closed_sides(self, cells: ExplorationMap, x: Index) -> int:
+        """In-layer sides of ``x`` that are classified or beyond the grid's edge (rule 4)."""
+        inside = list(layer_neighbours(self.grid, x))
+        return 4 - len(inside) + sum(1 for n in inside if not cells.is_unknown(n))
+
+    def is_open(self, cells: ExplorationMap, x: Index) -> bool:
+        """Unknown and not probably solid behind a known obstacle (rule 3)."""
+        if not cells.is_unknown(x):
+            return False
+        w, h, d = x
+        return not (d > 0 and cells.state((w, h, d - 1)) is CellState.OCCUPIED)
 
     def pocket(
         self, cells: ExplorationMap, start: Index, without: Index, stop: Set[Index]
     ) -> set[Index]:
-        """Unknown in-layer cells connected to ``start`` avoiding ``without``.
+        """Open in-layer cells connected to ``start`` avoiding ``without``.
 
         The search ends early, returning what it has, once it has met every cell of ``stop``.
         """
@@ -93,7 +108,7 @@ class SweepPlanner(Planner):
         while queue and missing:
             cur = queue.popleft()
             for n in layer_neighbours(self.grid, cur):
-                if n != without and n not in seen and cells.is_unknown(n):
+                if n != without and n not in seen and self.is_open(cells, n):
                     seen.add(n)
                     missing.discard(n)
                     queue.append(n)
@@ -109,7 +124,7 @@ class SweepPlanner(Planner):
     def splits_unknown(self, cells: ExplorationMap, x: Index) -> int:
         """How many pockets of the layer's unknown cells, cut off from the rest once ``x`` is
         known, would be left behind (pockets that look like obstacle interior do not count)."""
-        around = [n for n in layer_neighbours(self.grid, x) if cells.is_unknown(n)]
+        around = [n for n in layer_neighbours(self.grid, x) if self.is_open(cells, n)]
         if len(around) < 2:
             return 0
         pockets: list[set[Index]] = []
@@ -132,7 +147,7 @@ class SweepPlanner(Planner):
         return (
             0 if self.likely_occupied(cells, launch, target) else 1,
             self.splits_unknown(cells, target),
-            -self.f(cells, target),
+            -self.closed_sides(cells, target),
             0 if move == self.heading else 1,
             target[1],
             target[0] if target[1] % 2 == 0 else -target[0],
