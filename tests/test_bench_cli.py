@@ -51,11 +51,13 @@ def test_thesis_2d_benchmark_through_the_command(capsys):
     assert r["bumps"] == 21
 
 
-def test_table_output_names_the_planners(capsys):
+def test_table_output_has_a_row_per_planner(capsys):
     assert main(["bench", "coverage", "--grid", "3x3x1", "--world", "empty"]) == 0
     out = capsys.readouterr().out
-    for name in ("compact", "neural", "random", "sweep", "lower", "bound"):
-        assert name in out or name in out.replace("\n", " ")
+    rows = {line.split()[2]: line.split() for line in out.splitlines() if "3x3x1" in line}
+    assert set(rows) == {"compact", "neural", "random", "sweep"}
+    assert rows["sweep"][4] == "0.80" and rows["sweep"][-3:] == ["+0.0%", "0", "0"]
+    assert "bound m" in out
 
 
 @pytest.mark.parametrize(
