@@ -122,7 +122,7 @@ class SweepPlanner(Planner):
         )
 
     def splits_unknown(self, cells: ExplorationMap, x: Index) -> int:
-        """How many pockets of the layer's unknown cells, cut off from the rest once ``x`` is
+        """How many pockets of the layer's open cells, cut off from the rest once ``x`` is
         known, would be left behind (pockets that look like obstacle interior do not count)."""
         around = [n for n in layer_neighbours(self.grid, x) if self.is_open(cells, n)]
         if len(around) < 2:
@@ -143,7 +143,7 @@ class SweepPlanner(Planner):
     def rank(
         self, cells: ExplorationMap, launch: Index, target: Index, move: Index
     ) -> tuple[int, ...]:
-        """Sort key among equally near candidates (smaller is better; module doc rules 2-4)."""
+        """Sort key among equally near candidates (smaller is better; module doc rules 2-5)."""
         return (
             0 if self.likely_occupied(cells, launch, target) else 1,
             self.splits_unknown(cells, target),
