@@ -10,9 +10,10 @@ known: transits. ``sweep`` is built to need few and short ones:
 2. *Bump what is probably solid before moving on.* A bump leaves the tool where it is, so a
    probe of a cell that is probably occupied costs nothing in position: do those first, while
    they are next to the tool, instead of coming back for them. A cell is probably occupied when
-   it continues a known obstacle in a straight line (the occupied cell two steps away along the
-   probe direction, or the neighbour in the previous layer at the same width and height:
-   obstacles extend in depth).
+   it continues a known obstacle: the cell beyond it along the probe direction is occupied, or
+   its neighbour in the previous layer is (obstacles extend in depth), or the obstacle's face
+   runs on sideways (a neighbour across the probe direction is occupied while the cell beside
+   the launch cell is free).
 3. *Keep the unknown in one piece.* Prefer the probe that does not cut the layer's open cells
    into separate pockets (each pocket left behind costs a transit back). Open cells are the
    unknown ones, except those whose neighbour in the previous layer is occupied: those are
