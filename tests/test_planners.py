@@ -312,3 +312,25 @@ def test_sweep_bumps_what_continues_a_known_obstacle_before_moving_on():
     assert not p.likely_occupied(m, (1, 1, 1), (1, 2, 1))
     step = p.next_step(m, (1, 1, 1), frozenset(g.indices()))
     assert step == Step((2, 1, 1), ((1, 1, 1),))
+
+
+def test_neural_never_probes_an_obstacle_and_transits_when_all_neighbours_are_known():
+    g = layer(3, 3)
+    m = ExplorationMap(g)
+    reach = frozenset(g.indices())
+    m.classify((1, 1, 0), CellState.FREE)
+    m.classify((2, 1, 0), CellState.OCCUPIED)
+    p = make_planner("neural", g)
+    step = p.next_step(m, (1, 1, 0), reach)
+    assert step is not None and not step.is_transit
+    assert step.target in {(0, 1, 0), (1, 0, 0), (1, 2, 0)}
+    # every neighbour of (1,1) known: go to the nearest unknown cell through free cells
+    for c in ((0, 1, 0), (1, 0, 0), (1, 2, 0)):
+        m.classify(c, CellState.FREE)
+    step = p.next_step(m, (1, 1, 0), reach)
+    assert step is not None and step.is_transit and len(step.path) == 2
+    assert cells_unknown_next_to(m, step.launch, step.target)
+
+
+def cells_unknown_next_to(m, launch, target):
+    return m.is_free(launch) and m.is_unknown(target)

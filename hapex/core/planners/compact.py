@@ -13,7 +13,9 @@ the candidate's own in-layer neighbours, then at random with the seed. When no n
 left, the tool goes to the nearest unvisited cell of the layer (breadth-first through
 known-free cells, 6-neighbourhood); ties among equally near cells are broken by the same two
 rules. A layer is done when none of its unknown cells can be approached; the next layer
-(``d + 1``) starts where the last one ended.
+(``d + 1``) starts where the last one ended. A cell of a nearer layer that only becomes
+approachable from a farther one (a pocket open toward the far side) is taken up as soon as it
+can be approached: the current layer is always the nearest with an approachable unknown cell.
 """
 
 from __future__ import annotations
