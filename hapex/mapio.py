@@ -314,6 +314,8 @@ def read_journal(path: Path, grid: GridSpec | None = None) -> tuple[GridSpec, li
         raise ConfigError(f"cannot read {where}: {e}") from None
     lines, _ = _split_journal(data, where)
     if not lines:
+        if grid is not None:
+            return grid, []  # killed before the header was on disk: nothing was journaled
         raise ConfigError(f"{where} has no header line")
     header = json.loads(lines[0])
     if not isinstance(header, dict) or header.get("format") != JOURNAL_FORMAT:
@@ -343,10 +345,10 @@ class Journal:
 
     def _open(self) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        if self.path.exists() and self.path.stat().st_size > 0:
+        data = self.path.read_bytes() if self.path.exists() else b""
+        lines, good_len = _split_journal(data, f"journal {self.path}") if data else ([], 0)
+        if lines:
             read_journal(self.path, self.grid)  # validates the header and every line
-            data = self.path.read_bytes()
-            _, good_len = _split_journal(data, f"journal {self.path}")
             f = open(self.path, "r+b")  # noqa: SIM115 - kept open for the journal's life
             if good_len < len(data):
                 f.truncate(good_len)  # cut a torn last line before appending

@@ -240,3 +240,15 @@ def test_ply_export_reads_back_through_plyfile(tmp_path):
         assert (v["x"][i], v["y"][i], v["z"][i]) == pytest.approx(GRID.center_m(index), abs=1e-6)
         assert v["state"][i] == mapio.STATE_CODES[state]
         assert (v["red"][i], v["green"][i], v["blue"][i]) == mapio.STATE_COLOURS[state]
+
+
+def test_a_kill_before_the_header_was_written_leaves_an_empty_journal(tmp_path):
+    jpath = tmp_path / mapio.JOURNAL_FILE
+    jpath.write_bytes(b'{"format": "hapex-jou')  # torn header
+    assert mapio.read_journal(jpath, GRID) == (GRID, [])
+    with pytest.raises(ConfigError, match="no header"):
+        mapio.read_journal(jpath)
+    assert mapio.resume_map(tmp_path, GRID).unknown_count == GRID.cell_count
+    with mapio.Journal(jpath, GRID) as j:
+        j.append(Classification((0, 0, 0), CellState.FREE))
+    assert mapio.read_journal(jpath, GRID)[1] == [Classification((0, 0, 0), CellState.FREE)]
