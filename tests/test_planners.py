@@ -334,3 +334,18 @@ def test_neural_never_probes_an_obstacle_and_transits_when_all_neighbours_are_kn
 
 def cells_unknown_next_to(m, launch, target):
     return m.is_free(launch) and m.is_unknown(target)
+
+
+def test_sweep_beats_compact_on_seeded_random_box_worlds():
+    from hapex.core.coverage_sim import random_world
+
+    g = THESIS.spec((8, 8, 3))
+    over = {"sweep": [], "compact": []}
+    for seed in range(12):
+        world = random_world(g, seed)
+        for name, ratios in over.items():
+            r = simulate(make_planner(name, g, seed), world, g)
+            ratios.append(r.grid_path_m / r.lower_bound_m - 1.0)
+    mean = {name: sum(v) / len(v) for name, v in over.items()}
+    assert mean["sweep"] < 0.10
+    assert mean["sweep"] < mean["compact"]
