@@ -51,11 +51,13 @@ def test_thesis_2d_benchmark_through_the_command(capsys):
     assert r["bumps"] == 21
 
 
-def test_table_output_names_the_planners(capsys):
+def test_table_output_has_a_row_per_planner(capsys):
     assert main(["bench", "coverage", "--grid", "3x3x1", "--world", "empty"]) == 0
     out = capsys.readouterr().out
-    for name in ("compact", "neural", "random", "sweep", "lower", "bound"):
-        assert name in out or name in out.replace("\n", " ")
+    rows = {line.split()[2]: line.split() for line in out.splitlines() if "3x3x1" in line}
+    assert set(rows) == {"compact", "neural", "random", "sweep"}
+    assert rows["sweep"][4] == "0.80" and rows["sweep"][-3:] == ["+0.0%", "0", "0"]
+    assert "bound m" in out
 
 
 @pytest.mark.parametrize(
@@ -89,3 +91,12 @@ def test_through_the_installed_command():
     runs = json.loads(out.stdout.strip().splitlines()[-1])
     assert [r["world"] for r in runs] == ["empty", "thesis-benchmark"]
     assert runs[0]["grid_path_m"] == pytest.approx(1.7)
+
+
+def test_random_worlds_option_adds_seeded_worlds(capsys):
+    runs = run_json(capsys, "--grid", "4x4x2", "--planner", "sweep", "--world", "empty",
+                    "--random-worlds", "3", "--seed", "10")  # fmt: skip
+    assert [r["world"] for r in runs] == ["empty", "random-10", "random-11", "random-12"]
+    for r in runs:
+        assert r["cells"]["unknown"] == 0
+        assert r["grid_path_m"] >= r["lower_bound_m"] - 1e-9
