@@ -72,6 +72,9 @@ class MockArm(Arm):
         self.cycles = 0
         self.dropped_points = 0
         self.truncated_cycles = 0
+        # Truncations of a non-zero command (a stop to zero is always truncated: the base
+        # decelerates at its limit, which is the fastest stop there is).
+        self.truncated_moving_cycles = 0
         self.record = record
         self.history: list[CycleRecord] = []
 
@@ -215,5 +218,7 @@ class MockArm(Arm):
             self._qd[j] = v_new
         if truncated:
             self.truncated_cycles += 1
+            if any(v != 0.0 for v in target):
+                self.truncated_moving_cycles += 1
         if self.record:
             self.history.append(CycleRecord(self.cycles, commanded, tuple(self._qd)))

@@ -238,4 +238,7 @@ def coverage(
 
 
 def register(app: typer.Typer) -> None:
+    import hapex.cli.bench_control  # noqa: F401  (adds `bench control` to bench_app)
+    import hapex.cli.bench_explore  # noqa: F401  (adds `bench explore`)
+
     app.add_typer(bench_app, name="bench")

@@ -205,6 +205,11 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         "sim_time_s": r.sim_time_s,
         "wall_time_s": time.perf_counter() - w0,
         "deferred_retries": r.deferred_retries,
+        "time_budget_s": 1.3 * r.grid_path_m / profile.motion.probe_speed_mps,
+        "firmware_truncated_cycles": rig.sim.mock.truncated_cycles if rig.sim else None,
+        "firmware_truncated_moving_cycles": (
+            rig.sim.mock.truncated_moving_cycles if rig.sim else None
+        ),
         "refusals": len(r.refusals),
         "map": str(Path(out) / mapio.MAP_FILE),
         "run_dir": str(out),

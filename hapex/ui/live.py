@@ -66,6 +66,8 @@ class LiveView:
     ) -> None:
         self.console = console or Console(stderr=True)
         self.plain = not self.console.is_terminal
+        self.quiet = self.console.quiet
+        self._said_deferred: set[str] = set()
         self.plain_stream = plain_stream or sys.stderr
         self.refresh_hz = refresh_hz
         self._status: ExplorerStatus | None = None
@@ -75,7 +77,7 @@ class LiveView:
         self._done_layers: set[int] = set()
 
     def __enter__(self) -> LiveView:
-        if not self.plain:
+        if not self.plain and not self.quiet:
             self._live = Live(
                 get_renderable=self._render,
                 console=self.console,
@@ -91,7 +93,7 @@ class LiveView:
 
     def update(self, status: ExplorerStatus) -> None:
         self._status = status
-        if self.plain:
+        if self.plain and not self.quiet:
             self._plain_update(status)
 
     def _plain_update(self, st: ExplorerStatus) -> None:
@@ -100,6 +102,11 @@ class LiveView:
             return
         self._last_event = ev
         done, total = progress(st)
+        if "deferred" in ev:
+            cell = ev.split(" deferred", 1)[0]
+            if cell in self._said_deferred:
+                return
+            self._said_deferred.add(cell)
         if "contact" in ev or "deferred" in ev or ev == "done":
             print(
                 f"[{done}/{total}] t={st.sim_time_s:.1f}s {ev}", file=self.plain_stream, flush=True
