@@ -20,13 +20,15 @@ def register(app: typer.Typer) -> None:
 
 
 def explore(
-    grid: str = typer.Option("10x10x6", "--grid", help="WIDTHxHEIGHTxDEPTH in cells"),
+    grid: str = typer.Option(None, "--grid", help="WIDTHxHEIGHTxDEPTH in cells [default: 10x10x6]"),
     profile: str = typer.Option("sim", "--profile", help="profile name or path"),
     world: str = typer.Option(
         "", "--world", help="simulated world name or path (default: the profile's)"
     ),
-    planner: str = typer.Option("sweep", "--planner", help="compact, random, neural or sweep"),
-    seed: int = typer.Option(0, "--seed", help="seed of every random choice"),
+    planner: str = typer.Option(
+        None, "--planner", help="sweep, compact, neural or random [default: sweep]"
+    ),
+    seed: int = typer.Option(None, "--seed", help="seed of every random choice [default: 0]"),
     fast: bool = typer.Option(False, "--fast", help="simulated clock, faster than real time"),
     out: Path = typer.Option(None, "--out", help="run folder (default runs/<time>-explore)"),
     resume: bool = typer.Option(False, "--resume", help="continue the run in --out"),
@@ -43,10 +45,14 @@ def explore(
     """Explore the grid by touch and write the map."""
     from hapex.runtime.explore_session import ExploreRequest, run_explore
 
-    shape = parse_grid(grid)
-    prof = load_profile(profile)
     if resume and out is None:
         raise UserError("--resume needs --out DIR: the folder of the run to continue")
+    previous = _previous_args(out) if resume else {}
+    shape = parse_grid(grid or previous.get("grid") or "10x10x6")
+    planner = planner or previous.get("planner") or "sweep"
+    seed = seed if seed is not None else int(previous.get("seed", 0))
+    world = world or previous.get("world", "")
+    prof = load_profile(profile)
     req = ExploreRequest(
         profile=prof,
         shape=shape,
@@ -71,6 +77,26 @@ def explore(
     code = int(summary.get("exit_code", 0))
     if code:
         raise typer.Exit(code)
+
+
+def _previous_args(out: Path) -> dict[str, str]:
+    """What the run being resumed was started with (grid, planner, seed, world)."""
+    cfg = Path(out) / "config.json"
+    if not cfg.exists():
+        raise UserError(f"nothing to resume in {out}: no config.json there")
+    try:
+        args = json.loads(cfg.read_text()).get("args", {})
+    except (OSError, ValueError) as e:
+        raise UserError(f"cannot read {cfg}: {e}") from None
+    shape = args.get("shape", "")
+    if isinstance(shape, str) and shape.startswith("("):
+        shape = "x".join(p.strip() for p in shape.strip("()").split(","))
+    return {
+        "grid": shape,
+        "planner": args.get("planner", ""),
+        "seed": args.get("seed", "0"),
+        "world": args.get("world", ""),
+    }
 
 
 def _print_summary(s: dict[str, Any], console: Console) -> None:
