@@ -16,7 +16,7 @@ import math
 from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass
 from enum import Enum
-from typing import Protocol
+from typing import Any, Protocol
 
 import fcl
 import numpy as np
@@ -29,10 +29,17 @@ BODY = "robot_body"
 class CapsuleLike(Protocol):
     """A capsule between points ``a_m`` and ``b_m`` (base frame) of radius ``radius_m``."""
 
-    name: str
-    a_m: Sequence[float] | np.ndarray
-    b_m: Sequence[float] | np.ndarray
-    radius_m: float
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def a_m(self) -> Any: ...
+
+    @property
+    def b_m(self) -> Any: ...
+
+    @property
+    def radius_m(self) -> float: ...
 
     @property
     def part(self) -> Enum: ...
@@ -93,8 +100,8 @@ class CollisionScene:
     def __init__(
         self,
         grid: GridSpec | None,
-        body_min_m: Sequence[float],
-        body_max_m: Sequence[float],
+        body_min_m: Sequence[float] | np.ndarray,
+        body_max_m: Sequence[float] | np.ndarray,
         stick_parts: Iterable[str] = ("stick",),
         body_exempt: Iterable[str] = (),
         cell_inset_m: float = 0.0,
@@ -114,7 +121,7 @@ class CollisionScene:
         self._cell_objects: dict[Index, fcl.CollisionObject] = {}
         side = grid.cell_size_m - 2.0 * cell_inset_m if grid is not None else 0.0
         for idx in grid.indices() if grid is not None else ():
-            c = np.asarray(grid.center_m(idx))
+            c = np.asarray(grid.center_m(idx))  # type: ignore[union-attr]
             self._cell_objects[idx] = fcl.CollisionObject(
                 fcl.Box(side, side, side), fcl.Transform(c)
             )

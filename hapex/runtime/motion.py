@@ -22,6 +22,7 @@ from drivers.kinova.pacer import VelocityPacer
 from hapex.core.collision import CollisionScene
 from hapex.core.control import ControllerConfig, StepResult, StopReason, control_step
 from hapex.core.grid import Index
+from hapex.core.kinematics import ArmModel
 from hapex.core.reference import LineReference, PathLimits
 from hapex.runtime.clock import Clock
 from hapex.runtime.contact import ContactEvent, ContactMonitor
@@ -84,7 +85,7 @@ class MotionExecutor:
 
     def __init__(
         self,
-        model: object,
+        model: ArmModel,
         arm: Arm,
         pacer: VelocityPacer,
         clock: Clock,
@@ -340,7 +341,9 @@ class MotionExecutor:
             # Two firmware cycles per step: ramp across them around the step's velocity.
             delta = 0.25 * (step.qd_rad_s - self._last_qd)
             self.pacer.set_command(
-                step.qd_rad_s - delta, self.clock.now_s(), then_rad_s=step.qd_rad_s + delta
+                tuple(step.qd_rad_s - delta),
+                self.clock.now_s(),
+                then_rad_s=tuple(step.qd_rad_s + delta),
             )
             self._last_qd = step.qd_rad_s
             qd_sent = step.qd_rad_s
