@@ -43,7 +43,6 @@ def explore_bench(
                     out=Path(tmp) / "run",
                 )
                 s = run_explore(req, quiet)
-            s["speedup"] = s["sim_time_s"] / s["wall_time_s"] if s["wall_time_s"] else None
             s.pop("map", None)
             s.pop("run_dir", None)
             rows.append(s)

@@ -204,6 +204,8 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         "max_overtravel_m": r.max_overtravel_m,
         "sim_time_s": r.sim_time_s,
         "wall_time_s": time.perf_counter() - w0,
+        "loop_wall_time_s": r.wall_time_s,  # the exploration itself (no set-up, no saving)
+        "speedup": r.sim_time_s / r.wall_time_s if req.fast and r.wall_time_s > 0 else None,
         "deferred_retries": r.deferred_retries,
         "time_budget_s": 1.3 * r.grid_path_m / profile.motion.probe_speed_mps,
         "firmware_truncated_cycles": rig.sim.mock.truncated_cycles if rig.sim else None,
@@ -216,6 +218,14 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         "stopped": stopped,
         "exit_code": exit_code,
     }
+    if rig.sim is not None:
+        # Ground truth (simulated rig only): the arm itself never touched a world box.
+        from hapex.sim.audit import arm_world_contacts
+
+        hits = arm_world_contacts(model, (p.q_rad for p in rig.executor.trajectory), world)
+        summary["arm_world_contacts"] = len(hits)
+        if hits:
+            run.log(f"ARM TOUCHED THE WORLD (ground truth): {hits[:5]}")
     run.write_summary({**summary, "refusal_details": r.refusals})
     run.log("finished" if not stopped else f"saved after stop: {stopped}")
     run.close()

@@ -126,6 +126,7 @@ class Explorer:
         self.current: Index | None = None
         self.in_reach = frozenset(i for i in grid.indices() if reach.is_in_reach(i))
         self._change_count = 0
+        self._t0_s = rig.clock.now_s()
 
     # -- map and scene ---------------------------------------------------------------------
     def classify(self, index: Index, state: CellState, reason: Reason | None = None) -> None:
@@ -142,7 +143,7 @@ class Explorer:
     def _notify(self, event: str = "") -> None:
         st = self.status
         st.current = self.current
-        st.sim_time_s = self.rig.clock.now_s()
+        st.sim_time_s = self.rig.clock.now_s() - self._t0_s
         st.force_n = self.rig.monitor.last_force_n
         st.contacts = self.result.contacts
         if event:
@@ -420,7 +421,7 @@ class Explorer:
 
     async def run(self) -> ExploreResult:
         w0 = time.perf_counter()
-        t0 = self.rig.clock.now_s()
+        t0 = self._t0_s = self.rig.clock.now_s()
         self.classify_unreachable()
         self._apply_resumed_scene()
         try:
