@@ -197,6 +197,7 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         "free_moves": r.moves,
         "bumps": r.bumps,
         "transits": r.transits,
+        "arm_stops": rig.executor.moves_run,  # straight moves, each ending at rest
         "grid_path_m": r.grid_path_m,
         "tool_path_m": rig.executor.tool_path_m,
         "contacts": r.contacts,

@@ -128,6 +128,7 @@ class MotionExecutor:
         self.step_times_s: list[float] = []
         self.step_wake_s: list[float] = []  # when each step actually started (clock time)
         self.tool_path_m = 0.0
+        self.moves_run = 0  # straight-line moves; each ends with the arm at rest
         self._last_tip: np.ndarray | None = None
         self.settle_timeout_s = 3.0
         self.observer_gain = 0.3
@@ -226,6 +227,7 @@ class MotionExecutor:
         import time
 
         target = np.asarray(target_m, dtype=float)
+        self.moves_run += 1
         q = self.measured_q()
         start = self.tip_m(q)
         limits = PathLimits(speed_mps, self.path_accel_mps2(q, target - start), self.jerk_mps3)
