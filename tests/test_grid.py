@@ -32,7 +32,10 @@ def test_thesis_placement_centres_and_indices():
 @pytest.mark.parametrize(
     "world_name, grid",
     [
-        ("thesis-benchmark", GridSpec.placed((10, 10, 6), 0.1, first_layer_x_m=0.5, bottom_z_m=0.1)),
+        (
+            "thesis-benchmark",
+            GridSpec.placed((10, 10, 6), 0.1, first_layer_x_m=0.5, bottom_z_m=0.1),
+        ),
         ("benchmark", GridSpec.placed((10, 10, 6), 0.06, first_layer_x_m=0.6, bottom_z_m=-0.1)),
     ],
 )
