@@ -23,13 +23,15 @@ from drivers.optoforce.ports import sensor_for_port
 from drivers.optoforce.sim import SimulatedSensor
 from drivers.optoforce.stale import MonotonicClock
 from hapex.cli.sensor import load_sensitivity, parse_filter, parse_speed
-from hapex.config import CALIBRATION_DIR, Profile, SensorDriver, load_profile
+from hapex.config import CALIBRATION_DIR, ArmDriver, Profile, SensorDriver, load_profile
 from hapex.core.calibration import GRAVITY_MPS2, Calibration
 from hapex.errors import UserError
+from hapex.runtime.calibration_arm import ArmOrientationMover
 from hapex.runtime.calibration_flow import FlowResult, FlowSettings, run_calibration
 from hapex.runtime.calibration_store import calibration_path, find_calibration, save_calibration
 from hapex.runtime.clock import SimClock
 from hapex.runtime.orientation import (
+    ArmOrientationSource,
     HandOrientationSource,
     OrientationSource,
     Prompt,
@@ -38,6 +40,7 @@ from hapex.runtime.orientation import (
     console_prompt,
     press_dome,
 )
+from hapex.runtime.safety import confirm_motion
 
 
 def _say(text: str) -> None:
@@ -138,6 +141,7 @@ def run_hardware(
     port: str,
     prompt: Prompt,
     need_serial: bool,
+    by_arm: bool = False,
 ) -> FlowResult:
     report, report_path = load_sensitivity(None)
     clock = MonotonicClock()
@@ -148,9 +152,25 @@ def run_hardware(
         report=report,
         clock=clock,
     )
-    source = HandOrientationSource(prompt)
+    source: OrientationSource = HandOrientationSource(prompt)
+    mover: ArmOrientationMover | None = None
+    if by_arm:
+        from drivers.kinova.registry import create_arm
+        from hapex.core.kinematics import ArmModel
+        from hapex.runtime.clock import RealClock
+
+        model = ArmModel.from_profile(profile)
+        arm = create_arm(profile.drivers.arm.value, serial_number=profile.drivers.arm_serial)
+        mover = ArmOrientationMover(profile, model, arm, RealClock(), threaded_pacing=True)
+        source = ArmOrientationSource(mover.move, mover.orientations(), prompt=prompt)
 
     async def main() -> FlowResult:
+        if mover is not None:
+            async with mover:
+                return await calibrate()
+        return await calibrate()
+
+    async def calibrate() -> FlowResult:
         async with sensor:
             if sensor.serial_number is None and need_serial:
                 raise UserError(
@@ -208,10 +228,20 @@ def calibrate_sensor(
         hw_port = f"can://{prof.drivers.can_interface}/{prof.drivers.can_channel}"
     if hw_port:
         if not by_hand:
-            raise UserError(
-                "orientations by the arm are not available on real hardware yet: use --by-hand"
+            if prof.drivers.arm is ArmDriver.MOCK:
+                raise UserError(
+                    f"profile {prof.name!r} has no real arm to turn the tool: calibrate --by-hand, "
+                    "or leave out --port to calibrate on the simulated rig"
+                )
+            confirm_motion(
+                prof,
+                "turn the tool in place through 6 calibration orientations",
+                yes,
+                dry_run=False,
             )
-        result = run_hardware(prof, settings, directory, hw_port, prompt, need_serial=out_is_dir)
+        result = run_hardware(
+            prof, settings, directory, hw_port, prompt, need_serial=out_is_dir, by_arm=not by_hand
+        )
     else:
         result = run_simulated(prof, settings, directory, by_hand, prompt, seed, sim_false_offset_n)
     serial = result.calibration.sensor_serial
