@@ -104,6 +104,20 @@ class ToolConfig:
     pitch_deg: float = 15.0
     yaw_deg: float = 30.0
     roll_deg: float = 0.0
+    # A second exploring orientation, for a second pass over what the first could not reach:
+    # the stick trails behind its tip, so obstacles and unreachable cells shadow the cells
+    # behind them; from another direction the shadows fall elsewhere.
+    second_pass: bool = False
+    second_pitch_deg: float = 15.0
+    second_yaw_deg: float = -30.0
+    second_roll_deg: float = 0.0
+
+    def second_orientation(self) -> ToolConfig:
+        """This tool held at the second exploring orientation."""
+        from dataclasses import replace
+
+        return replace(self, pitch_deg=self.second_pitch_deg, yaw_deg=self.second_yaw_deg,
+                       roll_deg=self.second_roll_deg, second_pass=False)
 
     def __post_init__(self) -> None:
         for key in (

@@ -26,6 +26,7 @@ from hapex.core.world import load_world
 from hapex.errors import UserError
 from hapex.runtime.clock import Clock, RealClock, SimClock
 from hapex.runtime.explorer import ExploreAborted, Explorer
+from hapex.runtime.passes import Pass, explore_passes
 from hapex.runtime.rig import Rig, build_sim_rig
 from hapex.runtime.runlog import RunFolder, default_run_dir
 from hapex.runtime.safety import SignalGuard, confirm_motion
@@ -87,6 +88,14 @@ def dry_run_plan(
     return lines
 
 
+def _second_seed(model: ArmModel, grid: GridSpec, q_ready: np.ndarray) -> np.ndarray | None:
+    """A configuration on a good IK branch for the second orientation: the grid's centre
+    solved from the ready pose."""
+    w, h, d = grid.shape
+    ik = model.ik_tip(np.asarray(grid.center_m((w // 2, h // 2, d // 2))), q_ready)
+    return ik.q if ik.converged else None
+
+
 def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
     profile = _effective_profile(req)
     grid = profile.grid.spec(req.shape)
@@ -97,6 +106,14 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
     model = ArmModel.from_profile(profile)
     w0 = time.perf_counter()
     reach = compute_reach(model, grid, np.asarray(profile.ready_rad))
+    passes = [Pass(model, reach)]
+    if profile.tool.second_pass:
+        from dataclasses import replace as _replace
+
+        model_b = ArmModel.from_profile(_replace(profile, tool=profile.tool.second_orientation()))
+        seed_q = _second_seed(model_b, grid, np.asarray(profile.ready_rad))
+        if seed_q is not None:
+            passes.append(Pass(model_b, compute_reach(model_b, grid, seed_q)))
     base_summary: dict[str, Any] = {
         "grid": list(grid.shape),
         "cell_size_m": grid.cell_size_m,
@@ -151,19 +168,16 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         run.log(f"resumed with {grid.cell_count - cells.unknown_count} classified cells")
     journal = mapio.Journal(Path(out) / mapio.JOURNAL_FILE, grid)
     view = LiveView(console)
-    explorer = Explorer(
-        rig,
-        grid,
-        planner,
-        reach,
-        cells=cells,
-        journal=journal.append,
-        observer=view.update,
-        blend=req.blend,
-    )
+    explorer = Explorer(rig, grid, planner, reach, cells=cells)  # replaced by each pass
     guard = SignalGuard(rig.latch, clock.now_s, on_force_exit=lambda: _force_stop(rig))
     stopped: str | None = None
     exit_code = 0
+
+    result = None
+
+    def _track(e: Explorer) -> None:
+        nonlocal explorer
+        explorer = e
 
     async def main() -> None:
         nonlocal stopped, exit_code
@@ -171,7 +185,18 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         try:
             async with rig:
                 try:
-                    await explorer.run()
+                    nonlocal result
+                    result = await explore_passes(
+                        rig,
+                        grid,
+                        lambda: make_planner(req.planner, grid, req.seed),
+                        passes,
+                        cells,
+                        journal.append,
+                        view.update,
+                        req.blend,
+                        on_explorer=_track,
+                    )
                 except ExploreAborted as e:
                     stopped = f"{e.reason.value}: {e.detail}"
                     exit_code = 130 if e.reason is StopReason.OPERATOR else 4
@@ -189,7 +214,7 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         run.write_trajectory(rig.executor.trajectory)
     mapio.export_octomap(explorer.map, Path(out) / "map.bt")
     mapio.export_ply(explorer.map, Path(out) / "map.ply")
-    r = explorer.result
+    r = result if result is not None else explorer.result
     summary = {
         **base_summary,
         "cells": explorer.map.counts_by_name(),
@@ -208,6 +233,7 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         "loop_wall_time_s": r.wall_time_s,  # the exploration itself (no set-up, no saving)
         "speedup": r.sim_time_s / r.wall_time_s if req.fast and r.wall_time_s > 0 else None,
         "deferred_retries": r.deferred_retries,
+        "passes": len(passes),
         "time_budget_s": 1.3 * r.grid_path_m / profile.motion.probe_speed_mps,
         "firmware_truncated_cycles": rig.sim.mock.truncated_cycles if rig.sim else None,
         "firmware_truncated_moving_cycles": (

@@ -105,9 +105,17 @@ class Explorer:
         journal: Callable[[Classification], None] | None = None,
         observer: Observer | None = None,
         blend: bool = True,
+        final: bool = True,
+        reachable_later: frozenset[Index] = frozenset(),
     ) -> None:
+        """``final``: this run's end is the end (not-reached cells get their final state).
+        With ``final=False`` (a first pass before one at another tool orientation), cells left
+        unknown stay unknown, and cells in ``reachable_later`` are not called out of reach."""
         self.rig = rig
         self.grid = grid
+        self.final = final
+        self.reachable_later = reachable_later
+        self.enter_mid_face = False
         self.planner = planner
         self.reach = reach
         self.map = cells or ExplorationMap(grid)
@@ -349,6 +357,8 @@ class Explorer:
         for idx in self.grid.indices():
             if idx in self.in_reach or not self.map.is_unknown(idx):
                 continue
+            if idx in self.reachable_later:
+                continue
             cell = self.reach.cells[idx]
             self.classify(
                 idx, CellState.OUT_OF_REACH, _REACH_TO_REASON.get(cell.reason, Reason.NO_IK)
@@ -368,9 +378,16 @@ class Explorer:
                 return None
         return ik.q
 
+    def _from_center(self, index: Index) -> float:
+        w_n, h_n, _ = self.grid.shape
+        return abs(index[0] - (w_n - 1) / 2) + abs(index[1] - (h_n - 1) / 2)
+
     def entry_cells(self) -> list[Index]:
-        """Nearest-layer cells, bottom row first, that can be probed from outside the grid."""
+        """Nearest-layer cells that can be probed from outside the grid: bottom row first, or,
+        for a pass that starts with the tool turned (``enter_mid_face``), the middle first."""
         cells = [i for i in self.grid.indices() if i[2] == 0 and i in self.in_reach]
+        if self.enter_mid_face:
+            return sorted(cells, key=lambda i: (self._from_center(i), i[1], i[0]))
         return sorted(cells, key=lambda i: (i[1], i[0]))
 
     async def _go_to_front(self, cell: Index) -> bool:
@@ -406,9 +423,21 @@ class Explorer:
         for cell in self.entry_cells():
             if self.map.is_free(cell):
                 if await self._go_to_front(cell):
-                    await self._line(self.center(cell), self.transit_speed_mps, MoveKind.TRANSIT)
-                    self.current = cell
-                    return True
+                    chk = self._precheck(self.center(cell), frozenset())
+                    if not chk.ok:
+                        self.result.refusals.append(f"entry into free {cell}: {chk.detail}")
+                        continue
+                    out = await self._line(
+                        self.center(cell), self.transit_speed_mps, MoveKind.TRANSIT
+                    )
+                    self._check_abort(out)
+                    if out.reached:
+                        self.current = cell
+                        return True
+                    ev = out.stop
+                    self.result.refusals.append(
+                        f"entry into free {cell} stopped: {ev.reason.value + ' ' + ev.detail if ev else ''}"
+                    )
                 continue
             if not self.map.is_unknown(cell) or cell in self.deferred:
                 continue
@@ -474,13 +503,45 @@ class Explorer:
             self.rig.pacer.zero(self.rig.clock.now_s())
         return self._finish(w0, t0)
 
-    def _finish(self, w0: float, t0: float) -> ExploreResult:
+    def finalize_unreached(self, entry: list[Index] | None = None) -> None:
+        """Give every cell still unknown its final state and reason."""
         for idx in list(self.deferred):
             if self.map.is_unknown(idx):
                 self.classify(idx, CellState.BLOCKED, Reason.NO_SAFE_APPROACH)
-        for change in self.map.mark_enclosed(self.entry_cells()):
+        for change in self.map.mark_enclosed(self.entry_cells() if entry is None else entry):
             if self.journal is not None:
                 self.journal(change)
+
+    async def leave_grid(self) -> bool:
+        """Take the tip out of the grid: through known-free cells to the nearest free cell of
+        the nearest layer, then out to the free point in front of it. False if there is none."""
+        from hapex.core.planners.base import free_bfs, path_to
+
+        if self.current is None:
+            return True
+        dist, parent = free_bfs(self.map, self.current)
+        # Leave in the middle of the near face: the tool turns there for the next pass, as far
+        # from the robot body below as the grid allows.
+        exits = sorted((self._from_center(i), d, i) for i, d in dist.items() if i[2] == 0)
+        for _c, _d, cell in exits:
+            path = path_to(parent, cell)
+            if len(path) > 1 and not await self._transit_to(Step(target=cell, path=path)):
+                continue
+            self.current = cell
+            front = self.front_point(cell)
+            chk = self._precheck(front, frozenset())
+            if not chk.ok:
+                continue
+            out = await self._line(front, self.transit_speed_mps, MoveKind.TRANSIT)
+            self._check_abort(out)
+            if out.reached:
+                self.current = None
+                return True
+        return False
+
+    def _finish(self, w0: float, t0: float) -> ExploreResult:
+        if self.final:
+            self.finalize_unreached()
         self.result.sim_time_s = self.rig.clock.now_s() - t0
         self.result.wall_time_s = time.perf_counter() - w0
         self.result.tool_path_m = self.rig.executor.tool_path_m
