@@ -107,7 +107,7 @@ class ToolConfig:
     # A second exploring orientation, for a second pass over what the first could not reach:
     # the stick trails behind its tip, so obstacles and unreachable cells shadow the cells
     # behind them; from another direction the shadows fall elsewhere.
-    second_pass: bool = False
+    second_pass: bool = True
     second_pitch_deg: float = 15.0
     second_yaw_deg: float = -30.0
     second_roll_deg: float = 0.0
