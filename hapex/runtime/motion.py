@@ -200,6 +200,17 @@ class MotionExecutor:
         report = self.scene.check_open(caps, open_cells)
         return report.describe() if report.collides else None
 
+    def stop_horizon_s(self, qd_rad_s: np.ndarray) -> float:
+        """How long, at the joint velocities ``qd_rad_s`` (rad/s), the arm may keep moving if
+        the next step stops it: this step's period, one firmware cycle of measurement age and
+        one before the zero point is consumed, then the firmware's deceleration at its
+        acceleration limit (``|qd| / 2a`` of travel time per joint, the slowest joint counts)."""
+        lim = self.arm.limits
+        decel_s = max(
+            abs(float(v)) / (2.0 * a) for v, a in zip(qd_rad_s, lim.accel_rad_s2, strict=True)
+        )
+        return self.period_s + 2.0 * lim.cycle_period_s + decel_s
+
     def joint_limit_violation(self, q_next: np.ndarray) -> str | None:
         lo = self.model.lower_rad  # type: ignore[attr-defined]
         hi = self.model.upper_rad  # type: ignore[attr-defined]
@@ -332,6 +343,10 @@ class MotionExecutor:
                 self.latch.trip(StopReason.JOINT_LIMIT, t_k, problem)
                 break
             problem = self.predict_collision(q_next, open_now)
+            if problem is None:
+                # Where the arm would come to rest if the next step had to stop.
+                q_stop = q + step.qd_rad_s * self.stop_horizon_s(step.qd_rad_s)
+                problem = self.predict_collision(q_stop, open_now)
             if problem:
                 self.latch.trip(StopReason.COLLISION_PREDICTED, t_k, problem)
                 break
