@@ -1,0 +1,368 @@
+"""The motion layer's safety behaviours, on the pure core and on the simulated rig (SimClock).
+
+Issue 4, "Done when": collision refusal, singularity stop, speed scaling, contact stop and
+retract, exact 10 ms pacing. Every rig test checks ground truth (the mock arm's unquantised
+joints), not what the loop believes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from simrig import (
+    EMPTY,
+    distance_to_line,
+    grid,
+    make_rig,
+    mock_of,
+    model,
+    profile,
+    record_firmware,
+    run_on,
+    solve,
+    true_q,
+    true_tip,
+)
+
+from drivers.kinova.pacer import ZERO, VelocityPacer
+from hapex.core.approach import Refusal, check_line
+from hapex.core.collision import CollisionScene
+from hapex.core.control import (
+    ControllerConfig,
+    StopReason,
+    control_step,
+    damped_pinv_apply,
+)
+from hapex.core.world import Box, World
+from hapex.runtime.contact import classify_force
+from hapex.runtime.motion import MoveKind
+
+# -- collision refusal ---------------------------------------------------------------------
+
+# On the 4x4x2 grid, the cell (1, 1, 0) of the nearest layer and the cell (1, 1, 1) behind it.
+NEAR = (1, 1, 0)
+FAR = (1, 1, 1)
+
+
+def _scene(g):  # type: ignore[no-untyped-def]
+    lo, hi = model().body_box()
+    return CollisionScene(g, lo, hi, body_exempt=model().body_exempt_capsules())
+
+
+def _front_of(g, index):  # type: ignore[no-untyped-def]
+    return np.asarray(g.center_m(index)) - np.array([g.cell_size_m, 0.0, 0.0])
+
+
+def test_check_line_refuses_an_approach_through_an_unknown_cell_and_names_it() -> None:
+    g = grid((4, 4, 2))
+    scene = _scene(g)
+    # Everything known free except the target and the one cell in front of it.
+    scene.sync_free(set(g.indices()) - {NEAR, FAR})
+    q_front = solve(_front_of(g, NEAR))
+    far = np.asarray(g.center_m(FAR))
+
+    refused = check_line(model(), scene, q_front, far, {FAR})
+    assert not refused.ok
+    assert refused.reason is Refusal.NO_COLLISION_FREE_CONFIGURATION
+    assert "tool_stick" in refused.detail and f"cell {NEAR}" in refused.detail
+    assert 0.0 < refused.fraction < 1.0  # refused on the way, not at the start
+
+    # Opening only the near cell (a probe of it) is fine: the stick may enter its target.
+    assert check_line(model(), scene, q_front, np.asarray(g.center_m(NEAR)), {NEAR}).ok
+
+    # Once the near cell is known free, the same line into the far cell passes.
+    scene.set_free(NEAR)
+    passed = check_line(model(), scene, q_front, far, {FAR})
+    assert passed.ok and passed.reason is None
+    np.testing.assert_allclose(model().fk_tip(passed.q_end)[:3, 3], far, atol=1e-4)
+    # ... and is refused again when the far cell is not open to the stick.
+    assert not check_line(model(), scene, q_front, far, ()).ok
+
+
+def test_move_into_unknown_space_stops_before_the_true_arm_touches_it() -> None:
+    """A probe of the far cell launched from outside the grid would drag the stick through the
+    unknown near cell: the loop predicts it, stops with COLLISION_PREDICTED, and the arm comes
+    to rest (firmware deceleration included) with nothing in the unknown cell."""
+    g = grid((4, 4, 2))
+    front = _front_of(g, NEAR)
+    rig, clock = make_rig(EMPTY, g, solve(front))
+    clear_all_the_way: list[bool] = []
+    truth = _scene(g)
+
+    def check_truth() -> None:
+        caps = model().collision_capsules(true_q(rig))
+        clear_all_the_way.append(not truth.check_open(caps, {FAR}).collides)
+
+    record_firmware(rig, check_truth)
+    out = run_on(
+        rig,
+        clock,
+        lambda: rig.executor.move_line(
+            np.asarray(g.center_m(FAR)), 0.1, MoveKind.PROBE, frozenset({FAR})
+        ),
+    )
+    assert not out.reached
+    assert out.reason is StopReason.COLLISION_PREDICTED
+    assert f"cell {NEAR}" in out.stop.detail  # type: ignore[union-attr]
+    assert mock_of(rig).velocities_rad_s == ZERO  # at rest when the move returns
+    assert clear_all_the_way and all(clear_all_the_way), "the true arm entered unknown space"
+    # It did move towards the grid before stopping (the refusal is not at the start).
+    assert float(np.linalg.norm(true_tip(rig) - front)) > 0.005
+
+
+# -- singularity ---------------------------------------------------------------------------
+
+# At the exploring orientation, the line at 0.35 m height drawn back from x = 0.70 m towards the
+# base runs into the straight-wrist singularity near x = 0.45 m (found by scanning sigma_min).
+SING_START = np.array([0.70, 0.0, 0.35])
+SING_END = np.array([0.40, 0.0, 0.35])
+
+
+def _sigma_profile(n: int = 60) -> tuple[list[float], list[np.ndarray]]:
+    q = solve(SING_START)
+    sig, qs = [], []
+    for s in np.linspace(0.0, 1.0, n + 1):
+        ik = model().ik_tip(SING_START + s * (SING_END - SING_START), q)
+        if not ik.converged:
+            break
+        q = ik.q
+        qs.append(q)
+        sig.append(float(np.linalg.svd(model().tip_jacobian(q), compute_uv=False)[-1]))
+    return sig, qs
+
+
+def test_the_scanned_line_really_approaches_a_singularity() -> None:
+    sig, _ = _sigma_profile()
+    bound = profile().motion.singular_value_min
+    assert sig[0] > 5 * bound  # well conditioned where it starts
+    assert min(sig) < bound  # and below the stop bound on the way
+
+
+def test_control_step_at_a_singular_configuration_commands_zero_with_the_reason() -> None:
+    sig, qs = _sigma_profile()
+    q = qs[int(np.argmin(sig))]
+    cfg = ControllerConfig(singular_value_min=profile().motion.singular_value_min)
+    T = model().fk_tip(q)
+    step = control_step(model(), q, T[:3, 3], np.array([-0.1, 0.0, 0.0]), T[:3, :3], cfg)
+    assert step.stop is StopReason.SINGULARITY
+    assert step.sigma_min < cfg.singular_value_min
+    assert "singular value" in step.detail
+    assert not np.any(step.qd_rad_s)
+    # The same request from the well-conditioned start moves.
+    T0 = model().fk_tip(qs[0])
+    ok = control_step(model(), qs[0], T0[:3, 3], np.array([-0.1, 0.0, 0.0]), T0[:3, :3], cfg)
+    assert ok.stop is None and np.any(ok.qd_rad_s)
+
+
+def test_check_line_refuses_the_line_through_the_singularity() -> None:
+    chk = check_line(model(), None, solve(SING_START), SING_END)
+    assert not chk.ok
+    assert chk.reason is Refusal.SINGULARITY
+    assert "singular" in chk.detail or "jump" in chk.detail
+    # The first part of the line, before the singularity, is fine.
+    assert check_line(model(), None, solve(SING_START), np.array([0.55, 0.0, 0.35])).ok
+
+
+def test_move_through_the_singularity_stops_with_singularity_and_zero_command() -> None:
+    rig, clock = make_rig(EMPTY, None, solve(SING_START))
+    at_trip: list[tuple[float, ...]] = []
+    rig.latch.on_trip(lambda _e: at_trip.append(rig.pacer.current(clock.now_s())))
+    out = run_on(rig, clock, lambda: rig.executor.move_line(SING_END, 0.1, MoveKind.JOG))
+    assert out.reason is StopReason.SINGULARITY
+    assert not out.reached
+    assert at_trip == [ZERO]  # zero from the moment of the stop
+    assert mock_of(rig).velocities_rad_s == ZERO
+    # It stopped short of the target, past the well-conditioned part of the line.
+    x_end = float(true_tip(rig)[0])
+    assert 0.40 + 0.01 < x_end < 0.50
+
+
+# -- speed scaling -------------------------------------------------------------------------
+
+
+def test_control_step_scales_all_joints_by_one_factor() -> None:
+    q = solve(np.array([0.66, 0.0, 0.10]))
+    T = model().fk_tip(q)
+    cfg = ControllerConfig()
+    v_ref = np.array([0.0, 1.5, 0.5])  # far beyond what the joints can do at this pose
+    step = control_step(model(), q, T[:3, 3], v_ref, T[:3, :3], cfg)
+    assert step.stop is None
+    assert step.speed_scale < 1.0
+    twist = np.concatenate([v_ref, np.zeros(3)])
+    unscaled, _ = damped_pinv_apply(
+        model().tip_jacobian(q), twist, cfg.damping_onset, cfg.damping_max
+    )
+    limit = model().velocity_limit_rad_s
+    assert np.max(np.abs(unscaled) / limit) > 1.0  # the request really exceeds a limit
+    moving = np.abs(unscaled) > 1e-9
+    ratios = step.qd_rad_s[moving] / unscaled[moving]
+    np.testing.assert_allclose(ratios, step.speed_scale, rtol=1e-12)
+    assert float(np.max(np.abs(step.qd_rad_s) / limit)) == pytest.approx(1.0, abs=1e-12)
+    # A slow request is left alone.
+    slow = control_step(model(), q, T[:3, 3], v_ref * 0.01, T[:3, :3], cfg)
+    assert slow.speed_scale == 1.0
+
+
+def test_fast_move_on_the_rig_slows_the_reference_and_keeps_the_line() -> None:
+    a = np.array([0.63, -0.12, 0.10])
+    b = np.array([0.63, 0.15, 0.10])
+    rig, clock = make_rig(EMPTY, None, solve(a))
+    tips: list[np.ndarray] = []
+    record_firmware(rig, lambda: tips.append(true_tip(rig)))
+    out = run_on(rig, clock, lambda: rig.executor.move_line(b, 0.6, MoveKind.JOG))
+    assert out.reached, out.stop
+    assert out.min_speed_scale < 0.9  # the joints could not follow 0.6 m/s: time stretched
+    off_line_m = max(distance_to_line(t, a, b) for t in tips)
+    assert off_line_m < 0.002
+    # The firmware never had to clamp a joint (the scaled command is within its limits).
+    assert mock_of(rig).truncated_cycles == 0
+    assert float(np.linalg.norm(true_tip(rig) - b)) < 0.002
+
+
+# -- contact stop and retract --------------------------------------------------------------
+
+
+def _wall_world(x_m: float) -> World:
+    return World("wall", (Box((x_m, -1.0, -1.0), (x_m + 0.3, 1.0, 2.0), "wall"),))
+
+
+def test_contact_stops_on_the_first_sample_over_threshold_and_retract_comes_back() -> None:
+    start = np.array([0.63, 0.0, 0.10])
+    wall_x = 0.66
+    rig, clock = make_rig(_wall_world(wall_x), None, solve(start))
+    mock = mock_of(rig)
+    seen: list[tuple[int, bool, bool]] = []  # (counter, over threshold, armed) per sample
+    at_trip: list[dict[str, object]] = []
+    original = rig.monitor.on_sample
+
+    def on_sample(sample):  # type: ignore[no-untyped-def]
+        over, _, _ = classify_force(rig.monitor.compensate(sample), rig.monitor.cfg)
+        seen.append((sample.counter, over, rig.monitor.armed))
+        return original(sample)
+
+    rig.monitor.on_sample = on_sample  # type: ignore[method-assign]
+
+    def trip_snapshot(event):  # type: ignore[no-untyped-def]
+        if event.reason is StopReason.CONTACT:
+            at_trip.append(
+                {
+                    "t": clock.now_s(),
+                    "pacer_next": rig.pacer.current(clock.now_s()),
+                    "queue": list(mock._queue),
+                    "tip": true_tip(rig),
+                }
+            )
+
+    rig.latch.on_trip(trip_snapshot)
+    rest: list[np.ndarray] = []
+
+    async def probe_and_retract():  # type: ignore[no-untyped-def]
+        ex = rig.executor
+        probe = await ex.move_line(start + np.array([0.12, 0.0, 0.0]), 0.1, MoveKind.PROBE)
+        rest.append(true_tip(rig))
+        rig.latch.reset()
+        back = await ex.move_line(start, profile().motion.transit_speed_mps, MoveKind.RETRACT)
+        return probe, back
+
+    probe, back = run_on(rig, clock, probe_and_retract)
+    assert probe.reason is StopReason.CONTACT and probe.contact is not None
+    # The stop came from the first over-threshold sample of the armed move, in its own call.
+    first_over = next(c for c, over, armed in seen if over and armed)
+    assert probe.contact.counter == first_over
+    assert len(at_trip) == 1
+    assert at_trip[0]["t"] == pytest.approx(probe.contact.t_s)
+    assert at_trip[0]["pacer_next"] == ZERO
+    assert at_trip[0]["queue"] == [ZERO]  # the base holds nothing but one zero point
+    # Where the contact was: the tip's round end (the stick's radius) at the wall face.
+    assert probe.contact_tip_m is not None
+    r = profile().tool.stick_radius_m
+    assert wall_x - r - 0.001 < float(probe.contact_tip_m[0]) < wall_x
+    # Overtravel after the trip is bounded (issue 4: <= 5 mm at 0.1 m/s), true and measured.
+    true_overtravel = float(np.linalg.norm(rest[0] - at_trip[0]["tip"]))  # type: ignore[operator]
+    assert probe.overtravel_m <= 0.005
+    assert true_overtravel <= 0.005
+    # Retract: back at the start, nothing pressing, the monitor below threshold.
+    assert back.reached, back.stop
+    assert float(np.linalg.norm(true_tip(rig) - start)) < 0.002
+    assert not rig.monitor.over_threshold
+    over, _, _ = classify_force(rig.monitor.last_force_n, rig.monitor.cfg)
+    assert not over
+
+
+# -- pacing --------------------------------------------------------------------------------
+
+
+def test_exactly_one_point_every_10_ms_two_per_control_step_and_zero_after() -> None:
+    a = np.array([0.63, -0.06, 0.10])
+    b = np.array([0.63, 0.06, 0.10])
+    rig, clock = make_rig(EMPTY, None, solve(a))
+    mock = mock_of(rig)
+    mock.record = True
+    sends: list[tuple[float, tuple[float, ...]]] = []
+    queue_after_send: list[int] = []
+    commands: list[tuple[float, tuple[float, ...], tuple[float, ...] | None]] = []
+    original_send = mock.send_joint_velocity_point
+
+    def send(qd):  # type: ignore[no-untyped-def]
+        original_send(qd)
+        sends.append((clock.now_s(), tuple(qd)))
+        queue_after_send.append(mock.queue_length)
+
+    mock.send_joint_velocity_point = send  # type: ignore[method-assign]
+    original_set = rig.pacer.set_command
+
+    def set_command(qd, now_s, then_rad_s=None):  # type: ignore[no-untyped-def]
+        commands.append(
+            (now_s, tuple(qd), None if then_rad_s is None else tuple(float(v) for v in then_rad_s))
+        )
+        original_set(qd, now_s, then_rad_s)
+
+    rig.pacer.set_command = set_command  # type: ignore[method-assign]
+    marks: dict[str, int] = {}
+
+    async def body():  # type: ignore[no-untyped-def]
+        marks["cycle0"] = mock.cycles
+        out = await rig.executor.move_line(b, 0.1, MoveKind.JOG)
+        marks["cycle1"] = mock.cycles
+        marks["sends1"] = len(sends)
+        await clock.sleep(0.2)  # nobody commands anything now
+        return out
+
+    out = run_on(rig, clock, body)
+    assert out.reached
+    # One point every 10 ms, exactly, for the whole run (tare, move and after).
+    times = np.array([t for t, _ in sends])
+    np.testing.assert_allclose(np.diff(times), 0.01, atol=1e-9)
+    # The base consumes one per cycle: never an empty queue while moving, never a backlog.
+    during = [r for r in mock.history if marks["cycle0"] < r.cycle <= marks["cycle1"]]
+    assert during and all(r.commanded_rad_s is not None for r in during)
+    assert max(queue_after_send) <= 2
+    assert mock.dropped_points == 0
+    # Every control step's command reaches the arm as its two points, in order.
+    assert len(commands) >= 20
+    for t_cmd, first, then in commands:
+        after = [qd for t, qd in sends if t_cmd < t <= t_cmd + 0.02 + 1e-9]
+        assert len(after) == 2
+        assert after[0] == pytest.approx(first, abs=0.0)
+        assert after[1] == pytest.approx(then, abs=0.0)
+    # After the last command the dead-man sends zeros, and the arm stands still.
+    last_cmd_t = commands[-1][0]
+    late = [qd for t, qd in sends if t > last_cmd_t + 0.03]
+    assert late and all(qd == ZERO for qd in late)
+    assert mock.velocities_rad_s == ZERO
+
+
+def test_the_pacer_dead_man_sends_zero_once_the_command_goes_stale() -> None:
+    mock = mock_of(make_rig(EMPTY, None, solve(np.array([0.63, 0.0, 0.10])))[0])
+    mock.connect()
+    mock.start()
+    pacer = VelocityPacer(mock, stale_after_s=0.03)
+    qd = (0.1, 0.0, 0.0, 0.0, 0.0, 0.0)
+    then = (0.2, 0.0, 0.0, 0.0, 0.0, 0.0)
+    pacer.set_command(qd, 0.0, then_rad_s=then)
+    sent = [pacer.cycle(t) for t in (0.001, 0.011, 0.021, 0.031, 0.041)]
+    assert sent == [qd, then, then, ZERO, ZERO]
+    assert pacer.sent_count == 5 and pacer.stale_count == 2
+    # A halted arm holds only the zero it was given.
+    mock.halt()
+    assert mock.queue_length == 1
