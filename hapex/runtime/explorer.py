@@ -88,6 +88,12 @@ class ExploreAborted(Exception):
         self.detail = detail
 
 
+# Stops the explorer handles itself (the move is retracted and the cell classified or deferred);
+# any other stop ends the run.
+_RECOVERABLE = frozenset(
+    {StopReason.CONTACT, StopReason.COLLISION_PREDICTED, StopReason.SINGULARITY}
+)
+
 _REACH_TO_REASON = {
     ReachReason.BODY_COLLISION: Reason.ARM_COLLISION,
     ReachReason.SELF_COLLISION: Reason.ARM_COLLISION,
@@ -126,6 +132,8 @@ class Explorer:
         self.current: Index | None = None
         self.in_reach = frozenset(i for i in grid.indices() if reach.is_in_reach(i))
         self._change_count = 0
+        # Latch events already looked at (see _check_stop_requests).
+        self._latch_seen = len(rig.latch.history)
 
     # -- map and scene ---------------------------------------------------------------------
     def classify(self, index: Index, state: CellState, reason: Reason | None = None) -> None:
@@ -167,15 +175,24 @@ class Explorer:
     # -- moves --------------------------------------------------------------------------------
     def _check_abort(self, outcome: MoveOutcome | None = None) -> None:
         ev = self.rig.latch.event
-        if ev is None:
-            return
-        if ev.reason in (
-            StopReason.CONTACT,
-            StopReason.COLLISION_PREDICTED,
-            StopReason.SINGULARITY,
-        ):
-            return
-        raise ExploreAborted(ev.reason, ev.detail)
+        if ev is not None and ev.reason not in _RECOVERABLE:
+            raise ExploreAborted(ev.reason, ev.detail)
+        self._check_stop_requests()
+
+    def _check_stop_requests(self) -> None:
+        """Abort for any stop that is not part of exploring (operator, emergency, faults)
+        tripped since the latch was last cleared, even one that arrived while a contact held
+        the latch (the latch keeps its first event) or between two moves."""
+        history = self.rig.latch.history
+        for ev in history[self._latch_seen :]:
+            if ev.reason not in _RECOVERABLE:
+                raise ExploreAborted(ev.reason, ev.detail)
+
+    def _reset_latch(self) -> None:
+        """Clear a contact, predicted collision or singularity stop before the next move."""
+        self._check_stop_requests()
+        self.rig.latch.reset()
+        self._latch_seen = len(self.rig.latch.history)
 
     def _record_contact(self, outcome: MoveOutcome, target: Index | None) -> None:
         self.result.contacts += 1
@@ -191,7 +208,7 @@ class Explorer:
     async def _retract(self, to_m: np.ndarray, leaving: frozenset[Index] = frozenset()) -> None:
         """Back along the line just travelled to where the move started; the stick may still
         be in the cells it is ``leaving``."""
-        self.rig.latch.reset()
+        self._reset_latch()
         self.status.phase = "retract"
         out = await self.rig.executor.move_line(
             to_m, self.retract_speed_mps, MoveKind.RETRACT, leaving
@@ -209,7 +226,7 @@ class Explorer:
     async def _line(
         self, target_m: np.ndarray, speed: float, kind: MoveKind, open_cells=frozenset(), **kw
     ) -> MoveOutcome:  # type: ignore[no-untyped-def]
-        self.rig.latch.reset()
+        self._reset_latch()
         return await self.rig.executor.move_line(target_m, speed, kind, open_cells, **kw)
 
     def _precheck(self, p_to: np.ndarray, open_cells: frozenset[Index]) -> LineCheck:
@@ -384,7 +401,7 @@ class Explorer:
             return True
         R_err = self.rig.model.fk_tip(q_now)[:3, :3] - self.rig.model.exploring_rotation()
         chk = self._precheck(front, frozenset()) if float(np.linalg.norm(R_err)) < 0.05 else None
-        self.rig.latch.reset()
+        self._reset_latch()
         if chk is not None and chk.ok:
             self.status.phase = "to the front of the grid"
             out = await self._line(front, self.transit_speed_mps, MoveKind.TRANSIT)
@@ -429,6 +446,7 @@ class Explorer:
                     return self._finish(w0, t0)
             assert self.current is not None
             while True:
+                self._check_stop_requests()
                 step = self.planner.next_step(self.map, self.current, self.available())
                 if step is None:
                     stale = [c for c, (_w, n) in self.deferred.items() if n < self._change_count]
