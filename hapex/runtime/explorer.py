@@ -419,20 +419,32 @@ class Explorer:
 
     async def _enter(self) -> bool:
         """Get the tip into a free cell of the grid; False when no entry cell is left."""
+        unenterable: list[Index] = []
         for cell in self.entry_cells():
             if self.map.is_free(cell):
                 if await self._go_to_front(cell):
-                    await self._line(self.center(cell), self.transit_speed_mps, MoveKind.TRANSIT)
-                    self.current = cell
-                    return True
+                    out = await self._line(
+                        self.center(cell), self.transit_speed_mps, MoveKind.TRANSIT
+                    )
+                    self._check_abort(out)
+                    if out.reached:
+                        self.current = cell
+                        return True
+                    why = f"{out.stop.reason.value} {out.stop.detail}" if out.stop else ""
+                    self.result.refusals.append(f"entry into {cell} stopped: {why}")
+                    await self._retract(self.front_point(cell))
                 continue
             if not self.map.is_unknown(cell) or cell in self.deferred:
                 continue
             if not await self._go_to_front(cell):
+                unenterable.append(cell)  # probed from inside later, once the arm is in
                 continue
             await self._probe(cell, self.front_point(cell), None)
             if self.map.is_free(cell):
                 return True
+        # The arm cannot get into the grid: say why for the cells it could not enter.
+        for cell in unenterable:
+            self._defer(cell, "not enterable from the front")
         return False
 
     async def run(self) -> ExploreResult:
