@@ -495,6 +495,8 @@ async def move_joints(
             ex.latch.trip(StopReason.JOINT_LIMIT, t_k, problem)
             break
         problem = ex.predict_collision(q_next, frozenset())
+        if problem is None:
+            problem = ex.predict_collision(q + qd * ex.stop_horizon_s(qd), frozenset())
         if problem:
             ex.latch.trip(StopReason.COLLISION_PREDICTED, t_k, problem)
             break
