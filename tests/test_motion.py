@@ -35,7 +35,7 @@ from hapex.core.control import (
 )
 from hapex.core.world import Box, World
 from hapex.runtime.contact import classify_force
-from hapex.runtime.motion import MoveKind
+from hapex.runtime.motion import MoveKind, move_joints
 
 # -- collision refusal ---------------------------------------------------------------------
 
@@ -108,6 +108,28 @@ def test_move_into_unknown_space_stops_before_the_true_arm_touches_it() -> None:
     assert clear_all_the_way and all(clear_all_the_way), "the true arm entered unknown space"
     # It did move towards the grid before stopping (the refusal is not at the start).
     assert float(np.linalg.norm(true_tip(rig) - front)) > 0.005
+
+
+def test_joint_move_into_unknown_space_stops_before_the_true_arm_touches_it() -> None:
+    """The same for a joint-space move (the move to the front of the grid): towards the pose
+    with the tip in the far cell, the stick would sweep the unknown near cell."""
+    g = grid((4, 4, 2))
+    q_front = solve(_front_of(g, NEAR))
+    rig, clock = make_rig(EMPTY, g, q_front)
+    truth = _scene(g)
+    clear: list[bool] = []
+    record_firmware(
+        rig,
+        lambda: clear.append(
+            not truth.check_open(model().collision_capsules(true_q(rig)), ()).collides
+        ),
+    )
+    q_far = solve(np.asarray(g.center_m(FAR)), q_front)
+    out = run_on(rig, clock, lambda: move_joints(rig.executor, q_far))
+    assert out.reason is StopReason.COLLISION_PREDICTED and not out.reached
+    assert mock_of(rig).velocities_rad_s == ZERO
+    assert clear and all(clear), "the true arm entered unknown space"
+    assert float(np.linalg.norm(true_tip(rig) - _front_of(g, NEAR))) > 0.005
 
 
 # -- singularity ---------------------------------------------------------------------------
