@@ -229,15 +229,29 @@ def test_fast_move_on_the_rig_slows_the_reference_and_keeps_the_line() -> None:
     a = np.array([0.63, -0.12, 0.10])
     b = np.array([0.63, 0.15, 0.10])
     rig, clock = make_rig(EMPTY, None, solve(a))
+    mock = mock_of(rig)
     tips: list[np.ndarray] = []
     record_firmware(rig, lambda: tips.append(true_tip(rig)))
+    sent: list[np.ndarray] = []
+    original_send = mock.send_joint_velocity_point
+
+    def send(qd):  # type: ignore[no-untyped-def]
+        sent.append(np.asarray(qd, dtype=float))
+        original_send(qd)
+
+    mock.send_joint_velocity_point = send  # type: ignore[method-assign]
     out = run_on(rig, clock, lambda: rig.executor.move_line(b, 0.6, MoveKind.JOG))
     assert out.reached, out.stop
+    # Every point streamed to the base is within the joint speed limits (the firmware would
+    # clamp that one joint alone and bend the path).
+    limit = np.asarray(mock.limits.speed_rad_s)
+    worst = max(float(np.max(np.abs(qd) / limit)) for qd in sent)
+    assert 0.99 < worst <= 1.0 + 1e-12
     assert out.min_speed_scale < 0.9  # the joints could not follow 0.6 m/s: time stretched
     off_line_m = max(distance_to_line(t, a, b) for t in tips)
     assert off_line_m < 0.002
-    # The firmware never had to clamp a joint (the scaled command is within its limits).
-    assert mock_of(rig).truncated_cycles == 0
+    # Nor did it have to truncate an acceleration.
+    assert mock.truncated_cycles == 0
     assert float(np.linalg.norm(true_tip(rig) - b)) < 0.002
 
 

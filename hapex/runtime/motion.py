@@ -211,6 +211,17 @@ class MotionExecutor:
         )
         return self.period_s + 2.0 * lim.cycle_period_s + decel_s
 
+    def _ramp_within_limits(self, qd_rad_s: np.ndarray, delta_rad_s: np.ndarray) -> float:
+        """The factor in [0, 1] for the ramp ``qd +- delta`` that keeps both points within
+        the joint speed limits (``qd`` itself already is: the controller scaled it)."""
+        limit = np.asarray(self.arm.limits.speed_rad_s, dtype=float)
+        peak = np.abs(qd_rad_s) + np.abs(delta_rad_s)
+        over = peak > limit
+        if not np.any(over):
+            return 1.0
+        room = np.maximum(limit[over] - np.abs(qd_rad_s[over]), 0.0)
+        return float(np.min(room / np.abs(delta_rad_s[over])))
+
     def joint_limit_violation(self, q_next: np.ndarray) -> str | None:
         lo = self.model.lower_rad  # type: ignore[attr-defined]
         hi = self.model.upper_rad  # type: ignore[attr-defined]
@@ -354,6 +365,7 @@ class MotionExecutor:
                 break
             # Two firmware cycles per step: ramp across them around the step's velocity.
             delta = 0.25 * (step.qd_rad_s - self._last_qd)
+            delta *= self._ramp_within_limits(step.qd_rad_s, delta)
             self.pacer.set_command(
                 step.qd_rad_s - delta, self.clock.now_s(), then_rad_s=step.qd_rad_s + delta
             )
