@@ -425,3 +425,31 @@ def test_operator_stop_early_in_the_run_is_honoured(n_stop: int) -> None:
     )
     assert run.error is not None and run.error.reason is StopReason.OPERATOR
     assert len(lines) == n_stop
+
+
+def test_operator_stop_while_a_contact_holds_the_latch_is_honoured() -> None:
+    """The latch keeps its first event: an operator stop arriving while a contact stop holds
+    it (here: as the bumped cell is journaled, before the retract) must still end the run."""
+    g = grid((4, 4, 2))
+    lines: list[Classification] = []
+    stopped: list[Classification] = []
+    holder: dict[str, Rig] = {}
+
+    def interrupt(change: Classification) -> None:
+        lines.append(change)
+        rig = holder["rig"]
+        if change.state is CellState.OCCUPIED and not stopped:
+            stopped.append(change)
+            assert rig.latch.event is not None
+            assert rig.latch.event.reason is StopReason.CONTACT
+            rig.latch.trip(StopReason.OPERATOR, rig.clock.now_s(), "test: operator stop")
+
+    run = explore(
+        load_world("benchmark"),
+        g,
+        journal=interrupt,
+        instrument=lambda _ex, rig: holder.__setitem__("rig", rig),
+    )
+    assert run.error is not None and run.error.reason is StopReason.OPERATOR
+    assert lines[-1].state is CellState.OCCUPIED  # nothing classified after the stop
+    assert sum(1 for c in lines if c.state is CellState.OCCUPIED) == 1
