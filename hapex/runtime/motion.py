@@ -35,6 +35,14 @@ class MoveKind(str, Enum):
     JOG = "jog"
 
 
+# Moves whose stopping point (not just the next step) is checked for collisions: those that
+# head into space not known free at probe or jog speed, where a stop must not carry the stick
+# into it. Transits and retracts run through known-free cells on lines checked before they
+# start; at transit speed (0.2 m/s) their stopping distance (about 2 cm) would refuse every
+# transit past an unknown cell the stick clears by less (seen on the 10x10x6 benchmark run).
+_STOPPING_POINT_CHECKED = frozenset({MoveKind.PROBE, MoveKind.JOG})
+
+
 @dataclass(frozen=True)
 class Extension:
     """A further collinear target handed to a running move (blend, no stop)."""
@@ -354,7 +362,7 @@ class MotionExecutor:
                 self.latch.trip(StopReason.JOINT_LIMIT, t_k, problem)
                 break
             problem = self.predict_collision(q_next, open_now)
-            if problem is None:
+            if problem is None and kind in _STOPPING_POINT_CHECKED:
                 # Where the arm would come to rest if the next step had to stop.
                 q_stop = q + step.qd_rad_s * self.stop_horizon_s(step.qd_rad_s)
                 problem = self.predict_collision(q_stop, open_now)
