@@ -17,6 +17,7 @@ from simrig import (
     mock_of,
     model,
     profile,
+    ready_q,
     record_firmware,
     run_on,
     solve,
@@ -33,6 +34,7 @@ from hapex.core.control import (
     control_step,
     damped_pinv_apply,
 )
+from hapex.core.reach import compute_reach
 from hapex.core.world import Box, World
 from hapex.runtime.contact import classify_force
 from hapex.runtime.motion import MoveKind, move_joints
@@ -108,6 +110,39 @@ def test_move_into_unknown_space_stops_before_the_true_arm_touches_it() -> None:
     assert clear_all_the_way and all(clear_all_the_way), "the true arm entered unknown space"
     # It did move towards the grid before stopping (the refusal is not at the start).
     assert float(np.linalg.norm(true_tip(rig) - front)) > 0.005
+
+
+def test_transit_past_unknown_cells_on_an_accepted_line_is_not_refused() -> None:
+    """The other side of the stopping-point check: a transit at transit speed up a known-free
+    column of the 10x10x6 grid, past unknown cells the stick clears by less than its stopping
+    distance, on a line check_line accepts, runs to its end (checked one step ahead). The
+    stopping-point check is for probes and jogs; on transits it refused this move and aborted
+    the 10x10x6 benchmark run."""
+    g = grid((10, 10, 6))
+    q0 = solve(np.asarray(g.center_m((9, 4, 2))), reach_seed(g, (9, 4, 2)))
+    unknown = {(8, 4, 2), (8, 5, 2), (8, 6, 2), (8, 7, 2)}
+    target = np.asarray(g.center_m((9, 7, 2)))
+    rig, clock = make_rig(EMPTY, g, q0)
+    assert rig.scene is not None
+    rig.scene.sync_free(set(g.indices()) - unknown)
+    assert check_line(model(), rig.scene, q0, target, ()).ok
+    speed = profile().motion.transit_speed_mps
+    out = run_on(rig, clock, lambda: rig.executor.move_line(target, speed, MoveKind.TRANSIT))
+    assert out.reached, out.stop
+    # The same move as a probe is refused: its stopping point would reach into (8, 6, 2).
+    rig2, clock2 = make_rig(EMPTY, g, q0)
+    assert rig2.scene is not None
+    rig2.scene.sync_free(set(g.indices()) - unknown)
+    probe = run_on(rig2, clock2, lambda: rig2.executor.move_line(target, speed, MoveKind.PROBE))
+    assert probe.reason is StopReason.COLLISION_PREDICTED
+    assert "cell (8, 6, 2)" in probe.stop.detail  # type: ignore[union-attr]
+
+
+def reach_seed(g, index):  # type: ignore[no-untyped-def]
+    """The IK table's solution for ``index`` (the branch the explorer uses)."""
+    q = compute_reach(model(), g, ready_q()).q_of(index)
+    assert q is not None
+    return q
 
 
 def test_joint_move_into_unknown_space_stops_before_the_true_arm_touches_it() -> None:
