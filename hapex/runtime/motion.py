@@ -36,6 +36,14 @@ class MoveKind(str, Enum):
     JOG = "jog"
 
 
+# Moves whose stopping point (not just the next step) is checked for collisions: those that
+# head into space not known free at probe or jog speed, where a stop must not carry the stick
+# into it. Transits and retracts run through known-free cells on lines checked before they
+# start; at transit speed (0.2 m/s) their stopping distance (about 2 cm) would refuse every
+# transit past an unknown cell the stick clears by less (seen on the 10x10x6 benchmark run).
+_STOPPING_POINT_CHECKED = frozenset({MoveKind.PROBE, MoveKind.JOG})
+
+
 @dataclass(frozen=True)
 class Extension:
     """A further collinear target handed to a running move (blend, no stop)."""
@@ -202,6 +210,28 @@ class MotionExecutor:
         report = self.scene.check_open(caps, open_cells)
         return report.describe() if report.collides else None
 
+    def stop_horizon_s(self, qd_rad_s: np.ndarray) -> float:
+        """How long, at the joint velocities ``qd_rad_s`` (rad/s), the arm may keep moving if
+        the next step stops it: this step's period, one firmware cycle of measurement age and
+        one before the zero point is consumed, then the firmware's deceleration at its
+        acceleration limit (``|qd| / 2a`` of travel time per joint, the slowest joint counts)."""
+        lim = self.arm.limits
+        decel_s = max(
+            abs(float(v)) / (2.0 * a) for v, a in zip(qd_rad_s, lim.accel_rad_s2, strict=True)
+        )
+        return self.period_s + 2.0 * lim.cycle_period_s + decel_s
+
+    def _ramp_within_limits(self, qd_rad_s: np.ndarray, delta_rad_s: np.ndarray) -> float:
+        """The factor in [0, 1] for the ramp ``qd +- delta`` that keeps both points within
+        the joint speed limits (``qd`` itself already is: the controller scaled it)."""
+        limit = np.asarray(self.arm.limits.speed_rad_s, dtype=float)
+        peak = np.abs(qd_rad_s) + np.abs(delta_rad_s)
+        over = peak > limit
+        if not np.any(over):
+            return 1.0
+        room = np.maximum(limit[over] - np.abs(qd_rad_s[over]), 0.0)
+        return float(np.min(room / np.abs(delta_rad_s[over])))
+
     def joint_limit_violation(self, q_next: np.ndarray) -> str | None:
         lo = self.model.lower_rad  # type: ignore[attr-defined]
         hi = self.model.upper_rad  # type: ignore[attr-defined]
@@ -335,6 +365,10 @@ class MotionExecutor:
                 self.latch.trip(StopReason.JOINT_LIMIT, t_k, problem)
                 break
             problem = self.predict_collision(q_next, open_now)
+            if problem is None and kind in _STOPPING_POINT_CHECKED:
+                # Where the arm would come to rest if the next step had to stop.
+                q_stop = q + step.qd_rad_s * self.stop_horizon_s(step.qd_rad_s)
+                problem = self.predict_collision(q_stop, open_now)
             if problem:
                 self.latch.trip(StopReason.COLLISION_PREDICTED, t_k, problem)
                 break
@@ -342,6 +376,7 @@ class MotionExecutor:
                 break
             # Two firmware cycles per step: ramp across them around the step's velocity.
             delta = 0.25 * (step.qd_rad_s - self._last_qd)
+            delta *= self._ramp_within_limits(step.qd_rad_s, delta)
             self.pacer.set_command(
                 tuple(step.qd_rad_s - delta),
                 self.clock.now_s(),
@@ -485,6 +520,8 @@ async def move_joints(
             ex.latch.trip(StopReason.JOINT_LIMIT, t_k, problem)
             break
         problem = ex.predict_collision(q_next, frozenset())
+        if problem is None:
+            problem = ex.predict_collision(q + qd * ex.stop_horizon_s(qd), frozenset())
         if problem:
             ex.latch.trip(StopReason.COLLISION_PREDICTED, t_k, problem)
             break
