@@ -6,7 +6,8 @@ import asyncio
 import json
 import sys
 import threading
-from collections.abc import AsyncIterator
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import typer
@@ -18,6 +19,9 @@ from rich.text import Text
 
 from hapex.cli.options import load_profile
 from hapex.errors import UserError
+
+if TYPE_CHECKING:
+    from hapex.runtime.jog_session import Jogger
 
 KEYS = {
     "w": "x+",
@@ -57,61 +61,50 @@ def jog(
     arm: str = typer.Option("", "--arm", help="arm driver override"),
     yes: bool = typer.Option(False, "--yes", help="confirm motion of real hardware in advance"),
     json_out: bool = typer.Option(False, "--json", help="print a JSON summary at the end"),
+    out: Path = typer.Option(None, "--out", help="run folder (default runs/<time>-jog)"),
 ) -> None:
     """Move the stick tip by steps along the base axes; contact stops the arm."""
-    from hapex.runtime.jog_session import MAX_STEP_M, Jogger, parse_script
-    from hapex.runtime.session import open_rig
+    from hapex.runtime.jog_session import MAX_STEP_M, JogRequest, parse_script, run_jog
 
     if not 0.0 < step <= MAX_STEP_M:
         raise UserError(f"--step must be in (0, {MAX_STEP_M}] m")
     if speed < 0 or speed > 0.2:
         raise UserError("--speed must be at most 0.2 m/s (the JACO2 Cartesian limit)")
-    prof = load_profile(profile)
     commands = parse_script(script) if script else None
-    if commands is None and not sys.stdin.isatty():
-        raise UserError('hapex jog needs a terminal for keys, or --script "x+ y- ..."')
     if fast and commands is None:
         raise UserError("--fast is for scripted jogs (--script)")
+    if commands is None and not sys.stdin.isatty():
+        raise UserError('hapex jog needs a terminal for keys, or --script "x+ y- ..."')
+    prof = load_profile(profile)
     console = Console(stderr=True)
-    with open_rig(
-        prof, world or prof.world, fast=fast, arm=arm, yes=yes, what="jog the stick tip"
-    ) as (rig, clock):
-        jogger = Jogger(rig, step_m=step, speed_mps=speed or None)
+    req = JogRequest(
+        profile=prof,
+        world=world or prof.world,
+        commands=tuple(commands) if commands is not None else None,
+        step_m=step,
+        speed_mps=speed or None,
+        fast=fast,
+        arm=arm,
+        yes=yes,
+        out=out,
+    )
 
-        async def main() -> None:
-            async with rig:
-                jogger.rotation = rig.model.fk_tip(rig.executor.measured_q())[:3, :3].copy()
-                if commands is not None:
+    async def keys(jogger: Jogger) -> None:
+        await _interactive(jogger, console)
 
-                    async def scripted() -> AsyncIterator:  # type: ignore[type-arg]
-                        for c in commands:
-                            yield c
-
-                    await jogger.run(scripted())
-                else:
-                    await _interactive(jogger, console)
-
-        clock.run(main())
-    log = jogger.log
-    tip = np.round(rig.executor.tip_m(), 4).tolist()
+    summary = run_jog(req, interactive=keys if commands is None else None)
     if json_out:
-        print(
-            json.dumps(
-                {
-                    "moves": log.moves,
-                    "contacts": log.contacts,
-                    "refused": log.refused,
-                    "tip_m": tip,
-                    "events": log.events,
-                }
-            )
-        )
+        print(json.dumps(summary))
     else:
-        for e in log.events:
+        for e in summary["events"]:
             print(e)
+        print(f"run saved in {summary['run_dir']}")
+    sys.stdout.flush()
+    if summary["exit_code"]:
+        raise typer.Exit(summary["exit_code"])
 
 
-async def _interactive(jogger, console: Console) -> None:  # type: ignore[no-untyped-def]
+async def _interactive(jogger: Jogger, console: Console) -> None:
     import termios
     import tty
 
@@ -154,8 +147,11 @@ async def _interactive(jogger, console: Console) -> None:  # type: ignore[no-unt
 
     try:
         with Live(get_renderable=screen, console=console, refresh_per_second=8):
-            while True:
-                ch = await keys.get()
+            while not jogger.quit_requested():
+                try:
+                    ch = await asyncio.wait_for(keys.get(), timeout=0.1)
+                except TimeoutError:
+                    continue  # look at quit_requested (a signal) again
                 if ch in "[]":
                     i = min(range(len(STEPS_M)), key=lambda k: abs(STEPS_M[k] - jogger.step_m))
                     i = max(0, min(len(STEPS_M) - 1, i + (1 if ch == "]" else -1)))

@@ -16,7 +16,6 @@ from rich.console import Console
 
 from hapex import mapio
 from hapex.config import ArmDriver, Profile
-from hapex.core.control import StopReason
 from hapex.core.grid import CellState, GridSpec
 from hapex.core.kinematics import ArmModel
 from hapex.core.map import ExplorationMap
@@ -28,7 +27,13 @@ from hapex.runtime.clock import Clock, RealClock, SimClock
 from hapex.runtime.explorer import ExploreAborted, Explorer
 from hapex.runtime.rig import Rig, build_sim_rig
 from hapex.runtime.runlog import RunFolder, default_run_dir
-from hapex.runtime.safety import SignalGuard, confirm_motion
+from hapex.runtime.safety import (
+    INTERRUPTED_EXIT_CODE,
+    SignalGuard,
+    confirm_motion,
+    force_stop,
+    say_stderr,
+)
 from hapex.ui.live import LiveView
 
 
@@ -107,6 +112,9 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         "profile": profile.name,
     }
     if req.dry_run:
+        arm_report: dict[str, Any] = {}
+        if profile.drivers.arm is not ArmDriver.MOCK:
+            arm_report = _dry_run_hardware(profile, grid, model, console)
         plan = dry_run_plan(grid, reach, req.planner, req.seed)
         console.print(
             f"[bold]dry run[/]: nothing moves. {reach.in_reach_count} of "
@@ -116,6 +124,7 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
             console.print("  " + line)
         return {
             **base_summary,
+            **arm_report,
             "dry_run": True,
             "in_reach": reach.in_reach_count,
             "first_moves": plan,
@@ -161,7 +170,7 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         observer=view.update,
         blend=req.blend,
     )
-    guard = SignalGuard(rig.latch, clock.now_s, on_force_exit=lambda: _force_stop(rig))
+    guard = SignalGuard(rig.latch, clock.now_s, on_force_exit=lambda: force_stop(rig))
     stopped: str | None = None
     exit_code = 0
 
@@ -174,23 +183,46 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
                     await explorer.run()
                 except ExploreAborted as e:
                     stopped = f"{e.reason.value}: {e.detail}"
-                    exit_code = 130 if e.reason is StopReason.OPERATOR else 4
+                    exit_code = INTERRUPTED_EXIT_CODE if guard.interrupted else 4
                     run.log(f"stopped: {stopped}")
         finally:
             guard.uninstall()
 
-    try:
-        with view:
-            clock.run(main())
-    finally:
-        journal.close()
-        mapio.save_map(explorer.map, Path(out) / mapio.MAP_FILE)
-        run.write_forces(rig.samples)
-        run.write_trajectory(rig.executor.trajectory)
-    mapio.export_octomap(explorer.map, Path(out) / "map.bt")
-    mapio.export_ply(explorer.map, Path(out) / "map.ply")
+    with guard.protect():
+        try:
+            with view:
+                clock.run(main())
+        finally:
+            journal.close()
+            mapio.save_map(explorer.map, Path(out) / mapio.MAP_FILE)
+            run.write_forces(rig.samples)
+            run.write_trajectory(rig.executor.trajectory)
+        mapio.export_octomap(explorer.map, Path(out) / "map.bt")
+        mapio.export_ply(explorer.map, Path(out) / "map.ply")
+        summary = _summary(base_summary, explorer, rig, w0, out, stopped, exit_code)
+        run.write_summary({**summary, "refusal_details": explorer.result.refusals})
+        run.log("finished" if not stopped else f"saved after stop: {stopped}")
+        run.close()
+    if guard.interrupted and stopped:
+        say_stderr(
+            f"hapex: arm stopped; run saved in {out} "
+            f"({explorer.map.grid.cell_count - explorer.map.unknown_count} cells classified); "
+            f"continue with --resume --out {out}"
+        )
+    return summary
+
+
+def _summary(
+    base_summary: dict[str, Any],
+    explorer: Explorer,
+    rig: Rig,
+    w0: float,
+    out: Path,
+    stopped: str | None,
+    exit_code: int,
+) -> dict[str, Any]:
     r = explorer.result
-    summary = {
+    return {
         **base_summary,
         "cells": explorer.map.counts_by_name(),
         "moves": r.moves + r.bumps,
@@ -211,16 +243,31 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         "stopped": stopped,
         "exit_code": exit_code,
     }
-    run.write_summary({**summary, "refusal_details": r.refusals})
-    run.log("finished" if not stopped else f"saved after stop: {stopped}")
-    run.close()
-    return summary
 
 
-def _force_stop(rig: Rig) -> None:
-    try:
-        rig.pacer.zero(rig.clock.now_s())
-        rig.arm.halt()
-        rig.arm.stop()
-    except Exception:  # noqa: BLE001 - last resort on the way out
-        pass
+def _dry_run_hardware(
+    profile: Profile, grid: GridSpec, model: ArmModel, console: Console
+) -> dict[str, Any]:
+    """Start the real rig with its arm behind :class:`DryRunArm` (connect and read only; every
+    command that would move it is withheld in the driver) and report where the arm is."""
+    from hapex.runtime.hardware import build_hardware_rig
+
+    clock = RealClock()
+    rig = build_hardware_rig(profile, clock, grid, model, dry_run=True)
+    report: dict[str, Any] = {}
+
+    async def read() -> None:
+        async with rig:
+            q = np.asarray(rig.executor.measured_q())
+            report["arm_joints_deg"] = np.round(np.degrees(q), 2).tolist()
+            report["tip_m"] = np.round(rig.executor.tip_m(q), 4).tolist()
+
+    clock.run(read())
+    withheld = getattr(rig.arm, "withheld", [])
+    report["withheld_commands"] = len(withheld)
+    console.print(
+        f"[bold]dry run[/] on {profile.drivers.arm.value}: arm at joints "
+        f"{report['arm_joints_deg']} deg, stick tip at {report['tip_m']} m; "
+        f"{len(withheld)} motion command(s) withheld by the driver"
+    )
+    return report

@@ -16,15 +16,19 @@ started. Orientation is held as it was when jog started.
 from __future__ import annotations
 
 import re
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from hapex.config import Profile
 from hapex.core.control import StopReason
 from hapex.errors import UserError
 from hapex.runtime.motion import MoveKind
 from hapex.runtime.rig import Rig
+from hapex.runtime.safety import INTERRUPTED_EXIT_CODE, SignalGuard, force_stop, say_stderr
 
 AXES = {"x": 0, "y": 1, "z": 2}
 _MOVE = re.compile(r"^([xyz])([+-])(\d*)$")
@@ -83,8 +87,15 @@ class Jogger:
         self.step_m = step_m
         self.speed_mps = speed_mps or rig.profile.motion.probe_speed_mps
         self.log = JogLog()
-        q = rig.executor.measured_q()
-        self.rotation = rig.model.fk_tip(q)[:3, :3].copy()
+        # The orientation to hold, read from the arm once it is connected (hold_orientation).
+        self.rotation: np.ndarray | None = None
+        # Asked before every command: True ends the jog (the operator's signal).
+        self.quit_requested: Callable[[], bool] = lambda: False
+
+    def hold_orientation(self) -> None:
+        """Hold the tool orientation the arm has now (call with the rig started)."""
+        q = self.rig.executor.measured_q()
+        self.rotation = self.rig.model.fk_tip(q)[:3, :3].copy()
 
     def say(self, msg: str) -> None:
         self.log.events.append(msg)
@@ -92,7 +103,7 @@ class Jogger:
     async def execute(self, cmd: JogCommand) -> bool:
         """Run one command; False when the operator quits."""
         rig = self.rig
-        if cmd.kind == "quit":
+        if cmd.kind == "quit" or self.quit_requested():
             return False
         if cmd.kind == "step":
             self.step_m = cmd.value
@@ -115,6 +126,8 @@ class Jogger:
             self.log.refused.append("latched")
             return True
         ex = rig.executor
+        if self.rotation is None:
+            self.hold_orientation()
         start = ex.tip_m()
         target = start.copy()
         target[cmd.axis] += cmd.sign * cmd.count * self.step_m
@@ -145,3 +158,88 @@ class Jogger:
             if not await self.execute(cmd):
                 break
         return self.log
+
+
+@dataclass(frozen=True)
+class JogRequest:
+    """One ``hapex jog`` run: ``commands`` (scripted) or None (keys on the terminal)."""
+
+    profile: Profile
+    world: str
+    commands: tuple[JogCommand, ...] | None
+    step_m: float = 0.01
+    speed_mps: float | None = None
+    fast: bool = False
+    arm: str = ""
+    yes: bool = False
+    out: Path | None = None
+
+
+Interactive = Callable[[Jogger], Awaitable[None]]
+
+
+def run_jog(req: JogRequest, interactive: Interactive | None = None) -> dict[str, Any]:
+    """Jog under the safety envelope; the run folder holds config, log, forces, trajectory
+    and summary. Returns the summary (``exit_code`` 130 after SIGINT/SIGTERM)."""
+    from hapex.runtime.runlog import RunFolder, default_run_dir
+    from hapex.runtime.session import open_rig
+
+    if req.commands is None and interactive is None:
+        raise UserError("hapex jog needs a terminal for keys, or --script")
+    with open_rig(
+        req.profile, req.world, fast=req.fast, arm=req.arm, yes=req.yes, what="jog the stick tip"
+    ) as (rig, clock):
+        out = Path(req.out) if req.out is not None else default_run_dir("jog")
+        args = {k: str(v) for k, v in req.__dict__.items() if k != "profile"}
+        run = RunFolder(out, "jog", rig.profile, args)
+        jogger = Jogger(rig, step_m=req.step_m, speed_mps=req.speed_mps)
+        guard = SignalGuard(rig.latch, clock.now_s, on_force_exit=lambda: force_stop(rig))
+        jogger.quit_requested = lambda: guard.interrupted
+        end: dict[str, Any] = {}
+
+        async def main() -> None:
+            guard.install()
+            try:
+                async with rig:
+                    jogger.hold_orientation()
+                    if req.commands is not None:
+
+                        async def scripted() -> AsyncIterator[JogCommand]:
+                            for c in req.commands or ():
+                                yield c
+
+                        await jogger.run(scripted())
+                    else:
+                        assert interactive is not None
+                        await interactive(jogger)
+                    end["tip_m"] = np.round(rig.executor.tip_m(), 4).tolist()
+                    end["joints_rad"] = np.round(rig.executor.measured_q(), 5).tolist()
+            finally:
+                guard.uninstall()
+
+        with guard.protect():
+            try:
+                clock.run(main())
+            finally:
+                run.write_forces(rig.samples)
+                run.write_trajectory(rig.executor.trajectory)
+                for event in jogger.log.events:
+                    run.log(event)
+            log = jogger.log
+            summary: dict[str, Any] = {
+                "moves": log.moves,
+                "contacts": log.contacts,
+                "refused": log.refused,
+                "tip_m": end.get("tip_m"),
+                "joints_rad": end.get("joints_rad"),
+                "events": log.events,
+                "run_dir": str(out),
+                "stopped": f"{guard.signal_name} from the operator" if guard.interrupted else None,
+                "exit_code": INTERRUPTED_EXIT_CODE if guard.interrupted else 0,
+            }
+            run.write_summary(summary)
+            run.log("finished" if not guard.interrupted else "saved after stop")
+            run.close()
+        if guard.interrupted:
+            say_stderr(f"hapex: arm stopped; run saved in {out}")
+        return summary

@@ -1,9 +1,14 @@
 """The safety envelope shared by every command that moves the arm.
 
-- Signals: the first Ctrl-C (SIGINT) or SIGTERM trips an operator stop (zero velocity at once,
-  through the latch); the command then saves its run and exits. A second signal while that stop
-  and save are under way is ignored for up to ``grace_s``; after that, one more exits at once
-  (after zeroing the pacer again).
+- Signals: the first Ctrl-C (SIGINT) or SIGTERM trips a latched stop (zero velocity at once,
+  through the latch); the command then saves its run and exits with code 130. The stop is
+  latched as an emergency stop, so no ordinary ``reset()`` inside the run (a retract after a
+  contact, the next move) can clear it. A second signal while that stop and save are under way
+  is ignored for up to ``grace_s``; after that, one more exits at once (after zeroing the pacer
+  again), without saving.
+- The guard covers the whole run, the save after the event loop included: :meth:`protect`
+  installs plain signal handlers for that span, :meth:`install` hands the signals to the event
+  loop while it runs (so the stop happens between two steps of the loop, never inside one).
 - Real hardware: before anything moves, say what will move and ask; ``--yes`` skips the
   question; with no terminal and no ``--yes``, refuse.
 """
@@ -15,22 +20,39 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from types import FrameType
+from typing import Any
 
 from hapex.config import Profile
 from hapex.core.control import StopReason
 from hapex.errors import UserError
 from hapex.runtime.stop import StopLatch
 
+GUARDED_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+INTERRUPTED_EXIT_CODE = 130
+
+
+def say_stderr(message: str) -> None:
+    """One line on stderr, written with one unbuffered ``write`` (safe inside a handler that
+    interrupted another write to stderr)."""
+    try:
+        os.write(sys.stderr.fileno(), (message + "\n").encode())
+    except (OSError, ValueError):
+        pass
+
 
 class SignalGuard:
+    """First SIGINT/SIGTERM: latched stop + save; more within ``grace_s``: ignored; then exit."""
+
     def __init__(
         self,
         latch: StopLatch,
         now_s: Callable[[], float],
         on_force_exit: Callable[[], None] = lambda: None,
         grace_s: float = 5.0,
-        say: Callable[[str], None] = lambda m: print(m, file=sys.stderr, flush=True),
+        say: Callable[[str], None] = say_stderr,
     ) -> None:
         self.latch = latch
         self.now_s = now_s
@@ -41,6 +63,7 @@ class SignalGuard:
         self.first_wall_s: float | None = None
         self.signal_name = ""
         self._loop: asyncio.AbstractEventLoop | None = None
+        self._previous: dict[int, Any] = {}
 
     @property
     def interrupted(self) -> bool:
@@ -52,7 +75,7 @@ class SignalGuard:
         if self.count == 1:
             self.first_wall_s = time.monotonic()
             self.signal_name = name
-            self.latch.trip(StopReason.OPERATOR, self.now_s(), f"{name} from the operator")
+            self.latch.trip(StopReason.EMERGENCY_STOP, self.now_s(), f"{name} from the operator")
             self.say(
                 f"hapex: {name}: stopping the arm and saving the run (again after "
                 f"{self.grace_s:g} s to quit at once)"
@@ -62,24 +85,59 @@ class SignalGuard:
         if time.monotonic() - self.first_wall_s < self.grace_s:
             self.say(f"hapex: {name} ignored: still stopping and saving")
             return
-        self.say(f"hapex: {name}: quitting now")
+        self.say(f"hapex: {name}: quitting now, without saving")
         self.on_force_exit()
-        os._exit(130)
+        os._exit(INTERRUPTED_EXIT_CODE)
 
+    # -- plain handlers: before and after the event loop -----------------------------------
+    def _plain_handler(self, signum: int, _frame: FrameType | None) -> None:
+        self.handle(signum)
+
+    def _set_plain(self) -> None:
+        for sig in GUARDED_SIGNALS:
+            signal.signal(sig, self._plain_handler)
+
+    @contextmanager
+    def protect(self) -> Iterator[SignalGuard]:
+        """Guard the enclosed span (main thread): the run and its save."""
+        self._previous = {sig: signal.getsignal(sig) for sig in GUARDED_SIGNALS}
+        self._set_plain()
+        try:
+            yield self
+        finally:
+            for sig, previous in self._previous.items():
+                signal.signal(sig, previous)
+            self._previous = {}
+
+    # -- loop handlers: while the event loop runs ------------------------------------------
     def install(self) -> None:
         self._loop = asyncio.get_running_loop()
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in GUARDED_SIGNALS:
             self._loop.add_signal_handler(sig, self.handle, sig)
 
     def uninstall(self) -> None:
         if self._loop is None:
             return
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in GUARDED_SIGNALS:
             try:
                 self._loop.remove_signal_handler(sig)
             except (ValueError, RuntimeError):
                 pass
         self._loop = None
+        # asyncio restores the default handlers (SIGINT: KeyboardInterrupt); inside
+        # protect() the plain guard takes over again, so the save cannot be interrupted.
+        if self._previous:
+            self._set_plain()
+
+
+def force_stop(rig: Any) -> None:
+    """Last resort on the way out (a signal after the grace time): zero, halt, release."""
+    try:
+        rig.pacer.zero(rig.clock.now_s())
+        rig.arm.halt()
+        rig.arm.stop()
+    except Exception:  # noqa: BLE001 - nothing may stop the exit
+        pass
 
 
 def confirm_motion(
@@ -106,6 +164,9 @@ def confirm_motion(
             "refusing to move real hardware without a terminal to confirm on; "
             "pass --yes to confirm in advance"
         )
-    answer = ask(message + " Type 'yes' to continue: ")
+    try:
+        answer = ask(message + " Type 'yes' to continue: ")
+    except EOFError:  # the terminal closed before an answer came
+        answer = ""
     if answer.strip().lower() not in ("y", "yes"):
         raise UserError("not confirmed: nothing moved")
