@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import asyncio
+import atexit
 import os
 import signal
 import sys
@@ -99,35 +100,61 @@ class SignalGuard:
 
     @contextmanager
     def protect(self) -> Iterator[SignalGuard]:
-        """Guard the enclosed span (main thread): the run and its save."""
+        """Guard the enclosed span (main thread): the run and its save. After a signal the
+        guard is left installed for the rest of the process."""
         self._previous = {sig: signal.getsignal(sig) for sig in GUARDED_SIGNALS}
         self._set_plain()
         try:
             yield self
         finally:
-            for sig, previous in self._previous.items():
-                signal.signal(sig, previous)
+            # Once stopping, the process is on its way out with code 130: the guard stays on
+            # until then (more signals ignored within the grace time, then a quick exit).
+            # Python's shutdown puts the default handlers back (a Ctrl-C then kills the process
+            # with -SIGINT instead of 130): at exit, ignore them instead.
+            if self.interrupted:
+                atexit.register(_ignore_signals)
+            else:
+                for sig, previous in self._previous.items():
+                    signal.signal(sig, previous)
             self._previous = {}
 
     # -- loop handlers: while the event loop runs ------------------------------------------
     def install(self) -> None:
         self._loop = asyncio.get_running_loop()
-        for sig in GUARDED_SIGNALS:
-            self._loop.add_signal_handler(sig, self.handle, sig)
+        with _signals_blocked():
+            for sig in GUARDED_SIGNALS:
+                self._loop.add_signal_handler(sig, self.handle, sig)
 
     def uninstall(self) -> None:
         if self._loop is None:
             return
-        for sig in GUARDED_SIGNALS:
-            try:
-                self._loop.remove_signal_handler(sig)
-            except (ValueError, RuntimeError):
-                pass
-        self._loop = None
-        # asyncio restores the default handlers (SIGINT: KeyboardInterrupt); inside
-        # protect() the plain guard takes over again, so the save cannot be interrupted.
-        if self._previous:
-            self._set_plain()
+        # asyncio restores the default handlers (SIGINT: KeyboardInterrupt); inside protect()
+        # the plain guard takes over again. Signals are held back during the swap, so none can
+        # meet the default handler and interrupt the save.
+        with _signals_blocked():
+            for sig in GUARDED_SIGNALS:
+                try:
+                    self._loop.remove_signal_handler(sig)
+                except (ValueError, RuntimeError):
+                    pass
+            self._loop = None
+            if self._previous:
+                self._set_plain()
+
+
+def _ignore_signals() -> None:
+    for sig in GUARDED_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+
+
+@contextmanager
+def _signals_blocked() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM pending (delivered on exit) while handlers are swapped."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, GUARDED_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def force_stop(rig: Any) -> None:
