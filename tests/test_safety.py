@@ -1,0 +1,349 @@
+"""The safety envelope's parts: the latched emergency stop, the signal guard, the confirmation
+before real motion, ``--dry-run`` in the driver, and the dead-man at both levels (the pacer
+sends zero when the loop stops feeding it; a late control step stops the move)."""
+
+from __future__ import annotations
+
+import atexit
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from drivers.kinova.dryrun import DryRunArm
+from drivers.kinova.mock import ControlState, MockArm
+from drivers.kinova.pacer import ZERO
+from hapex.config import load_profile
+from hapex.core.control import StopReason
+from hapex.core.kinematics import ArmModel
+from hapex.core.world import load_world
+from hapex.errors import UserError
+from hapex.runtime import safety
+from hapex.runtime.clock import RealClock, SimClock
+from hapex.runtime.motion import MoveKind
+from hapex.runtime.rig import build_sim_rig
+from hapex.runtime.safety import SignalGuard, confirm_motion
+from hapex.runtime.session import ready_configuration
+from hapex.runtime.stop import StopLatch
+
+# -- the latch ------------------------------------------------------------------------------
+
+
+def test_emergency_stop_survives_an_ordinary_reset_and_clears_only_explicitly():
+    latch = StopLatch()
+    latch.trip(StopReason.EMERGENCY_STOP, 1.0, "operator stop")
+    latch.reset()
+    assert latch.tripped
+    assert latch.event is not None and latch.event.reason is StopReason.EMERGENCY_STOP
+    latch.reset(emergency=True)
+    assert not latch.tripped and latch.event is None
+
+
+def test_an_ordinary_stop_clears_with_reset_but_the_emergency_under_it_stays():
+    latch = StopLatch()
+    latch.trip(StopReason.CONTACT, 1.0)
+    latch.trip(StopReason.EMERGENCY_STOP, 1.1)
+    assert latch.event is not None and latch.event.reason is StopReason.EMERGENCY_STOP
+    latch.reset()
+    assert latch.tripped and latch.event.reason is StopReason.EMERGENCY_STOP
+    latch.reset(emergency=True)
+    latch.trip(StopReason.CONTACT, 2.0)
+    latch.reset()
+    assert not latch.tripped
+
+
+def test_every_trip_reaches_the_listener_at_once():
+    latch = StopLatch()
+    seen = []
+    latch.on_trip(lambda e: seen.append(e.reason))
+    latch.trip(StopReason.WATCHDOG, 0.0)
+    latch.trip(StopReason.EMERGENCY_STOP, 0.1)
+    assert seen == [StopReason.WATCHDOG, StopReason.EMERGENCY_STOP]
+
+
+# -- the signal guard ----------------------------------------------------------------------
+
+
+class Exited(Exception):
+    pass
+
+
+@pytest.fixture()
+def no_exit(monkeypatch):
+    codes: list[int] = []
+
+    def fake_exit(code: int) -> None:
+        codes.append(code)
+        raise Exited(code)
+
+    monkeypatch.setattr(safety.os, "_exit", fake_exit)
+    return codes
+
+
+def test_first_signal_latches_a_stop_that_a_retract_reset_cannot_clear():
+    # The explorer resets the latch (ordinary reset) before the retract after a contact; a
+    # Ctrl-C arriving while the contact stop was latched must still end the run.
+    latch = StopLatch()
+    said: list[str] = []
+    guard = SignalGuard(latch, lambda: 3.0, say=said.append)
+    latch.trip(StopReason.CONTACT, 2.9, "lateral 2.5 N")
+    guard.handle(signal.SIGINT)
+    latch.reset()
+    assert guard.interrupted
+    assert latch.event is not None
+    assert latch.event.reason is StopReason.EMERGENCY_STOP
+    assert latch.event.detail == "SIGINT from the operator"
+    assert said == [
+        "hapex: SIGINT: stopping the arm and saving the run (again after 5 s to quit at once)"
+    ]
+
+
+def test_a_second_signal_within_the_grace_time_is_ignored(no_exit):
+    latch = StopLatch()
+    said: list[str] = []
+    forced: list[bool] = []
+    guard = SignalGuard(
+        latch, lambda: 0.0, on_force_exit=lambda: forced.append(True), grace_s=60.0, say=said.append
+    )
+    guard.handle(signal.SIGTERM)
+    guard.handle(signal.SIGINT)
+    guard.handle(signal.SIGTERM)
+    assert guard.count == 3 and guard.signal_name == "SIGTERM"
+    assert said[1:] == [
+        "hapex: SIGINT ignored: still stopping and saving",
+        "hapex: SIGTERM ignored: still stopping and saving",
+    ]
+    assert not forced and no_exit == []
+    assert len(latch.history) == 1  # one stop, not one per signal
+
+
+def test_a_signal_after_the_grace_time_stops_the_arm_again_and_exits_130(no_exit):
+    latch = StopLatch()
+    forced: list[bool] = []
+    guard = SignalGuard(
+        latch,
+        lambda: 0.0,
+        on_force_exit=lambda: forced.append(True),
+        grace_s=0.0,
+        say=lambda m: None,
+    )
+    guard.handle(signal.SIGINT)
+    with pytest.raises(Exited):
+        guard.handle(signal.SIGINT)
+    assert forced == [True] and no_exit == [130]
+
+
+def test_protect_turns_a_real_sigint_into_the_stop_instead_of_keyboard_interrupt():
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    latch = StopLatch()
+    guard = SignalGuard(latch, lambda: 0.0, say=lambda m: None)
+    try:
+        with guard.protect():
+            os.kill(os.getpid(), signal.SIGINT)  # delivered to this (main) thread
+            time.sleep(0.01)  # let the handler run between two bytecodes
+            assert guard.interrupted and latch.tripped
+        # After a signal the guard stays on for the rest of the process.
+        assert signal.getsignal(signal.SIGINT) == guard._plain_handler
+    finally:
+        atexit.unregister(safety._ignore_signals)
+        for s, h in before.items():
+            signal.signal(s, h)
+
+
+def test_protect_restores_the_handlers_when_nothing_was_signalled():
+    before = signal.getsignal(signal.SIGINT)
+    guard = SignalGuard(StopLatch(), lambda: 0.0)
+    with guard.protect():
+        assert signal.getsignal(signal.SIGINT) == guard._plain_handler
+        assert signal.getsignal(signal.SIGTERM) == guard._plain_handler
+    assert signal.getsignal(signal.SIGINT) is before
+
+
+# -- confirmation before real motion --------------------------------------------------------
+
+
+def never_ask(prompt: str) -> str:
+    raise AssertionError(f"asked: {prompt}")
+
+
+def test_the_simulated_rig_and_a_dry_run_ask_nothing():
+    confirm_motion(
+        load_profile("sim"), "explore", yes=False, dry_run=False, ask=never_ask, isatty=False
+    )
+    confirm_motion(
+        load_profile("jaco2-usb"), "explore", yes=False, dry_run=True, ask=never_ask, isatty=False
+    )
+
+
+def test_yes_confirms_in_advance_and_says_what_will_move(capsys):
+    confirm_motion(
+        load_profile("jaco2-usb"),
+        "jog the stick tip",
+        yes=True,
+        dry_run=False,
+        ask=never_ask,
+        isatty=False,
+    )
+    err = capsys.readouterr().err
+    assert "About to move the REAL arm (kinova-usb)" in err and "jog the stick tip" in err
+
+
+def test_no_terminal_and_no_yes_refuses_without_asking():
+    with pytest.raises(UserError, match="refusing to move real hardware without a terminal"):
+        confirm_motion(
+            load_profile("jaco2-usb"),
+            "explore",
+            yes=False,
+            dry_run=False,
+            ask=never_ask,
+            isatty=False,
+        )
+
+
+@pytest.mark.parametrize("answer", ["yes", "y", " YES ", "Y\n"])
+def test_the_prompt_accepts_yes(answer):
+    prompts: list[str] = []
+
+    def ask(prompt: str) -> str:
+        prompts.append(prompt)
+        return answer
+
+    confirm_motion(
+        load_profile("jaco2-usb"),
+        "explore a 3x3x2 grid",
+        yes=False,
+        dry_run=False,
+        ask=ask,
+        isatty=True,
+    )
+    assert len(prompts) == 1
+    assert "REAL arm" in prompts[0] and "explore a 3x3x2 grid" in prompts[0]
+    assert prompts[0].endswith("Type 'yes' to continue: ")
+
+
+@pytest.mark.parametrize("answer", ["", "no", "n", "yess", "ok", "q"])
+def test_the_prompt_refuses_anything_else(answer):
+    with pytest.raises(UserError, match="not confirmed: nothing moved"):
+        confirm_motion(
+            load_profile("jaco2-usb"),
+            "explore",
+            yes=False,
+            dry_run=False,
+            ask=lambda p: answer,
+            isatty=True,
+        )
+
+
+def test_a_closed_terminal_at_the_prompt_is_a_no():
+    def ask(prompt: str) -> str:
+        raise EOFError
+
+    with pytest.raises(UserError, match="not confirmed"):
+        confirm_motion(
+            load_profile("jaco2-usb"), "explore", yes=False, dry_run=False, ask=ask, isatty=True
+        )
+
+
+# -- --dry-run in the driver ------------------------------------------------------------------
+
+
+def test_dry_run_arm_reads_through_and_withholds_everything_that_moves():
+    inner = MockArm()
+    arm = DryRunArm(inner)
+    arm.connect()
+    assert inner.state is ControlState.IDLE
+    q0 = inner.true_positions_rad
+    arm.start()
+    arm.send_joint_velocity_point((0.3,) * 6)
+    arm.home()
+    arm.halt()
+    for _ in range(20):
+        inner.firmware_cycle()
+    assert inner.state is ControlState.IDLE  # control never taken, never homing
+    assert inner.queue_length == 0
+    assert inner.true_positions_rad == q0
+    assert arm.read_joint_positions_rad() == inner.read_joint_positions_rad()
+    assert arm.withheld == ["start", "send_joint_velocity_point", "home", "halt"]
+    arm.stop()
+    arm.close()
+    assert inner.state is ControlState.DISCONNECTED
+    assert arm.limits is inner.limits
+
+
+# -- the dead-man, level 1: the pacer -------------------------------------------------------
+
+
+def sim_rig(clock):
+    profile = load_profile("sim")
+    model = ArmModel.from_profile(profile)
+    return build_sim_rig(
+        profile, load_world("empty"), clock, q0_rad=ready_configuration(model, profile), model=model
+    )
+
+
+def test_the_arm_stops_when_the_control_loop_stops_feeding_the_pacer():
+    clock = SimClock()
+    rig = sim_rig(clock)
+    mock = rig.sim.mock
+    trace: list[tuple[float, float]] = []
+
+    async def scenario() -> None:
+        async with rig:
+            for _ in range(10):  # the loop feeding a fresh command every 10 ms
+                rig.pacer.set_command((0.3, 0.0, 0.0, 0.0, 0.0, 0.0), clock.now_s())
+                await clock.sleep(0.01)
+            trace.append((clock.now_s(), mock.velocities_rad_s[0]))
+            for _ in range(40):  # ... and then it stops (hung, crashed, stuck elsewhere)
+                await clock.sleep(0.01)
+                trace.append((clock.now_s(), mock.velocities_rad_s[0]))
+
+    stale_before = rig.pacer.stale_count
+    clock.run(scenario())
+    fed_speed = trace[0][1]
+    assert fed_speed > 0.1
+    speeds = [v for _, v in trace]
+    assert speeds[-1] == 0.0
+    assert rig.pacer.stale_count > stale_before
+    assert rig.pacer.last_sent == ZERO
+    # It decays to zero (the firmware's deceleration) and never speeds up again.
+    assert all(b <= a + 1e-12 for a, b in zip(speeds, speeds[1:], strict=False))
+    stopped_at = next(t for t, v in trace if v == 0.0)
+    assert stopped_at - trace[0][0] < 0.2
+
+
+# -- the dead-man, level 2: the watchdog on a late control step -------------------------------
+
+
+def test_a_control_step_that_starts_late_stops_the_move_with_watchdog():
+    clock = RealClock()
+    rig = sim_rig(clock)
+    blocked_at: list[float] = []
+    result = {}
+
+    async def scenario() -> None:
+        async with rig:
+            tared = rig.monitor.compensate
+
+            def slow_compensate(sample):
+                # One sample handler hangs the event loop for 50 ms mid-move.
+                if len(rig.executor.step_times_s) >= 5 and not blocked_at:
+                    blocked_at.append(time.monotonic())
+                    time.sleep(0.05)
+                return tared(sample)
+
+            rig.monitor.compensate = slow_compensate
+            start = rig.executor.tip_m()
+            result["out"] = await rig.executor.move_line(
+                start + np.array([0.0, 0.0, 0.04]), 0.05, MoveKind.JOG
+            )
+            result["speeds"] = rig.sim.mock.velocities_rad_s
+
+    clock.run(scenario())
+    out = result["out"]
+    assert blocked_at
+    assert not out.reached
+    assert out.stop is not None and out.stop.reason is StopReason.WATCHDOG
+    assert "late" in out.stop.detail
+    assert result["speeds"] == ZERO  # at rest when move_line returned
