@@ -126,3 +126,36 @@ def test_sigterm_stops_like_sigint_and_resume_loses_no_classified_cell(tmp_path)
     for index, state in classified.items():
         assert final[index] == state, f"cell {index} was {state}, now {final[index]}"
     assert (out / "config-resume.json").is_file()
+
+
+def test_sigint_stops_a_jog_and_saves_its_run(tmp_path):
+    out = tmp_path / "jog"
+    proc = subprocess.Popen(
+        [str(HAPEX), "jog", "--script", "x+10 x-10 x+10 x-10", "--json", "--out", str(out)],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while not (out / "log.txt").exists():
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline
+            time.sleep(0.02)
+        time.sleep(1.0)  # into the first 10 cm move (the four take several seconds)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    assert f"hapex: arm stopped; run saved in {out}" in stderr
+    summary = json.loads(stdout.strip().splitlines()[-1])
+    assert summary["stopped"] == "SIGINT from the operator"
+    assert summary["moves"] < 4  # the script was cut short
+    saved = json.loads((out / "summary.json").read_text())
+    assert saved["exit_code"] == 130
+    for name in ("config.json", "log.txt", "forces.csv", "trajectory.csv"):
+        assert (out / name).is_file(), name

@@ -192,6 +192,9 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         try:
             with view:
                 clock.run(main())
+        except BaseException as e:
+            run.log(f"failed: {type(e).__name__}: {e}")
+            raise
         finally:
             journal.close()
             mapio.save_map(explorer.map, Path(out) / mapio.MAP_FILE)

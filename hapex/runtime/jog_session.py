@@ -220,6 +220,9 @@ def run_jog(req: JogRequest, interactive: Interactive | None = None) -> dict[str
         with guard.protect():
             try:
                 clock.run(main())
+            except BaseException as e:
+                run.log(f"failed: {type(e).__name__}: {e}")
+                raise
             finally:
                 run.write_forces(rig.samples)
                 run.write_trajectory(rig.executor.trajectory)
