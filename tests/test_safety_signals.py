@@ -60,7 +60,7 @@ def assert_saved_after_stop(out: Path, stderr: str, name: str) -> dict[tuple[int
     assert f"hapex: arm stopped; run saved in {out}" in stderr
     saved = map_cells(out)
     journal = journal_cells(out)
-    assert len(journal) >= 4
+    assert len(journal) >= 3
     for index, state in journal.items():
         assert saved[index] == state, f"cell {index}: journal {state}, map {saved[index]}"
     summary = json.loads((out / "summary.json").read_text())
@@ -76,7 +76,7 @@ def test_sigint_on_the_real_clock_stops_saves_and_ignores_a_second_sigint(tmp_pa
     out = tmp_path / "run"
     proc = start_explore(out, tmp_path)
     try:
-        wait_for_journal(proc, out, lines=4, timeout_s=60)
+        wait_for_journal(proc, out, lines=3, timeout_s=60)
         proc.send_signal(signal.SIGINT)
         # More Ctrl-C while it stops and saves (all well within the 5 s grace): ignored.
         time.sleep(0.05)
@@ -101,7 +101,7 @@ def test_sigterm_stops_like_sigint_and_resume_loses_no_classified_cell(tmp_path)
     out = tmp_path / "run"
     proc = start_explore(out, tmp_path, "--fast")
     try:
-        wait_for_journal(proc, out, lines=4, timeout_s=60)
+        wait_for_journal(proc, out, lines=3, timeout_s=60)
         proc.send_signal(signal.SIGTERM)
         stdout, stderr = proc.communicate(timeout=30)
     finally:

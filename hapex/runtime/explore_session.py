@@ -34,6 +34,7 @@ from hapex.runtime.safety import (
     force_stop,
     say_stderr,
 )
+from hapex.runtime.session import running
 from hapex.ui.live import LiveView
 
 
@@ -178,7 +179,7 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         nonlocal stopped, exit_code
         guard.install()
         try:
-            async with rig:
+            async with running(rig):
                 try:
                     await explorer.run()
                 except ExploreAborted as e:
@@ -260,7 +261,7 @@ def _dry_run_hardware(
     report: dict[str, Any] = {}
 
     async def read() -> None:
-        async with rig:
+        async with running(rig):
             q = np.asarray(rig.executor.measured_q())
             report["arm_joints_deg"] = np.round(np.degrees(q), 2).tolist()
             report["tip_m"] = np.round(rig.executor.tip_m(q), 4).tolist()

@@ -182,7 +182,7 @@ def run_jog(req: JogRequest, interactive: Interactive | None = None) -> dict[str
     """Jog under the safety envelope; the run folder holds config, log, forces, trajectory
     and summary. Returns the summary (``exit_code`` 130 after SIGINT/SIGTERM)."""
     from hapex.runtime.runlog import RunFolder, default_run_dir
-    from hapex.runtime.session import open_rig
+    from hapex.runtime.session import open_rig, running
 
     if req.commands is None and interactive is None:
         raise UserError("hapex jog needs a terminal for keys, or --script")
@@ -200,7 +200,7 @@ def run_jog(req: JogRequest, interactive: Interactive | None = None) -> dict[str
         async def main() -> None:
             guard.install()
             try:
-                async with rig:
+                async with running(rig):
                     jogger.hold_orientation()
                     if req.commands is not None:
 

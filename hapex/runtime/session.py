@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import contextmanager
+from collections.abc import AsyncIterator, Iterator
+from contextlib import asynccontextmanager, contextmanager
 from dataclasses import replace
 
 import numpy as np
@@ -66,3 +66,25 @@ def open_rig(
         profile, load_world(world), clock, q0_rad=ready_configuration(model, profile), model=model
     )
     yield rig, clock
+
+
+@asynccontextmanager
+async def running(rig: Rig) -> AsyncIterator[Rig]:
+    """``async with rig`` that also cleans up when starting fails part-way.
+
+    ``Rig.start`` takes control of the arm before it opens the sensor; when a later step fails
+    (the sensor's port missing, the arm refusing control), the arm must still be stopped and
+    released (zero, erase, release control, close the API) before the error is reported.
+    """
+    try:
+        await rig.start()
+    except BaseException:
+        try:
+            await rig.stop()
+        except Exception:  # noqa: BLE001 - the start failure is the error to report
+            pass
+        raise
+    try:
+        yield rig
+    finally:
+        await rig.stop()

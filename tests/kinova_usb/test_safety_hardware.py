@@ -131,9 +131,40 @@ def test_with_yes_the_real_arm_is_connected_and_started(
     assert names[:3] == ["InitAPI", "GetDevices", "SetActiveDevice"]
     assert "StartControlAPI" in names
     assert "SendBasicTrajectory" not in names
+    assert names[-1] == "CloseAPI"  # the failed start still released the API
     assert code == 3
     assert (
         err.strip()
         .splitlines()[-1]
         .startswith("hapex: device error: Kinova SDK StartControlAPI returned 7")
     )
+
+
+def test_a_sensor_missing_after_the_arm_started_still_releases_the_arm(
+    fake_sdk, tmp_path, capsys, no_terminal
+):
+    profile = tmp_path / "usb-no-daq.toml"
+    profile.write_text(
+        'name = "usb-no-daq"\n[drivers]\narm = "kinova-usb"\nsensor = "optoforce-serial"\n'
+        'sensor_port = "/dev/ttyHAPEX-NO-SUCH-DAQ"\n'
+    )
+    code = main(
+        [
+            "jog",
+            "--profile",
+            str(profile),
+            "--script",
+            "x+",
+            "--yes",
+            "--out",
+            str(tmp_path / "run"),
+        ]
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert err[-1].startswith("hapex: ") and "/dev/ttyHAPEX-NO-SUCH-DAQ" in err[-1]
+    names = fake_sdk.names()
+    assert "SetAngularControl" in names  # control was taken before the sensor failed ...
+    assert names[-2:] == ["StopControlAPI", "CloseAPI"]  # ... and released after
+    assert all(p.actuators == (0.0,) * 7 for p in fake_sdk.points())  # only zero points
+    assert not fake_sdk.controlling
