@@ -66,6 +66,7 @@ def assert_saved_after_stop(out: Path, stderr: str, name: str) -> dict[tuple[int
     summary = json.loads((out / "summary.json").read_text())
     assert summary["stopped"] == f"emergency_stop: {name} from the operator"
     assert summary["exit_code"] == 130
+    assert summary["sim_time_s"] > 0.0
     for name_ in ("config.json", "log.txt", "forces.csv", "trajectory.csv", "map.bt", "map.ply"):
         assert (out / name_).is_file(), name_
     assert "saved after stop" in (out / "log.txt").read_text()

@@ -180,9 +180,12 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         guard.install()
         try:
             async with running(rig):
+                t_run0_s = clock.now_s()
                 try:
                     await explorer.run()
                 except ExploreAborted as e:
+                    # The explorer records its time only when it finishes the map.
+                    explorer.result.sim_time_s = clock.now_s() - t_run0_s
                     stopped = f"{e.reason.value}: {e.detail}"
                     exit_code = INTERRUPTED_EXIT_CODE if guard.interrupted else 4
                     run.log(f"stopped: {stopped}")
