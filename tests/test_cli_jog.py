@@ -114,3 +114,53 @@ def test_a_bad_script_through_the_real_command(tmp_path):
     assert result.returncode == 2
     assert result.stderr.startswith("hapex: jog: unknown command 'x++'")
     assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
+
+
+def test_keys_on_a_terminal_move_the_tip_and_q_quits(tmp_path):
+    """The interactive form on a real pseudo-terminal: the panel, one key press, q."""
+    import os
+    import pty
+    import select
+    import time
+
+    out = tmp_path / "keys"
+    pid, fd = pty.fork()
+    if pid == 0:  # the child: hapex jog on the terminal
+        os.chdir(tmp_path)
+        os.execv(str(HAPEX), [str(HAPEX), "jog", "--out", str(out)])
+    seen = bytearray()
+    status: int | None = None
+
+    def read_until(text: bytes, timeout_s: float = 30.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while text not in seen:
+            assert time.monotonic() < deadline, bytes(seen[-400:])
+            ready, _, _ = select.select([fd], [], [], 0.05)
+            if ready:
+                try:
+                    seen.extend(os.read(fd, 65536))
+                except OSError:  # the child closed the terminal
+                    break
+
+    try:
+        read_until(b"q quit")
+        os.write(fd, b"w")  # x+ one step
+        read_until(b"tip at")
+        os.write(fd, b"q")
+        read_until(b"run saved in")
+        deadline = time.monotonic() + 30
+        while status is None:
+            done, raw = os.waitpid(pid, os.WNOHANG)
+            if done:
+                status = raw
+                break
+            assert time.monotonic() < deadline, "jog did not exit after q"
+            time.sleep(0.02)
+    finally:
+        if status is None:  # the test failed with our child still running
+            os.kill(pid, 9)
+            os.waitpid(pid, 0)
+        os.close(fd)
+    assert os.waitstatus_to_exitcode(status) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["moves"] == 1 and summary["exit_code"] == 0
