@@ -52,6 +52,9 @@ def resumable(tmp_path):
     corrupt = tmp_path / "corrupt-map"
     corrupt.mkdir()
     (corrupt / "map.json").write_text('{"format": "hapex-map", "version": 1, "cells": [')
+    journal = tmp_path / "corrupt-journal"
+    journal.mkdir()
+    (journal / "map.journal.jsonl").write_text('{"format": "something-else"}\n')
     return tmp_path
 
 
@@ -68,6 +71,7 @@ ERRORS = [
     (["--resume"], "--resume needs --out DIR"),
     (["--resume", "--out", "{tmp}/empty"], "nothing to resume in"),
     (["--resume", "--out", "{tmp}/corrupt-map"], "is not valid JSON"),
+    (["--resume", "--out", "{tmp}/corrupt-journal"], "not a hapex journal"),
     (["--out", "/dev/null/x"], "cannot create the run folder /dev/null/x"),
     (["--seed", "many"], "'many' is not a valid integer"),
     (["--no-such-option"], "No such option"),
@@ -86,6 +90,7 @@ def test_a_user_mistake_is_one_line_and_exit_2(
     assert_one_line_user_error(code, captured.err, expected)
     assert captured.out == ""
     assert not (in_tmp / "runs").exists()  # nothing ran
+    assert not list(in_tmp.glob("*/config.json"))  # and no run folder was started
 
 
 def test_a_world_with_a_wrong_value_is_a_user_error(in_tmp, bad_worlds, capsys):

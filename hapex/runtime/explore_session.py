@@ -149,6 +149,8 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         and not (Path(out) / mapio.JOURNAL_FILE).exists()
     ):
         raise UserError(f"nothing to resume in {out}: no map or journal there")
+    # A corrupt map or journal is refused before the run folder is touched.
+    cells = mapio.resume_map(Path(out), grid) if req.resume else ExplorationMap(grid)
     run = RunFolder(
         Path(out),
         "explore",
@@ -156,7 +158,6 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         {k: str(v) for k, v in req.__dict__.items() if k != "profile"},
         exist_ok=req.resume,
     )
-    cells = mapio.resume_map(Path(out), grid) if req.resume else ExplorationMap(grid)
     if req.resume:
         run.log(f"resumed with {grid.cell_count - cells.unknown_count} classified cells")
     journal = mapio.Journal(Path(out) / mapio.JOURNAL_FILE, grid)
