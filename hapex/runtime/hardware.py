@@ -10,6 +10,8 @@ one, removes the offset and the stick's weight from every sample.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from drivers.kinova.dryrun import DryRunArm
@@ -21,7 +23,7 @@ from hapex.core.calibration import Calibration
 from hapex.core.grid import GridSpec
 from hapex.core.kinematics import ArmModel
 from hapex.errors import UserError
-from hapex.runtime.calibration_store import load_calibration
+from hapex.runtime.calibration_store import calibration_path, load_calibration
 from hapex.runtime.clock import Clock
 from hapex.runtime.contact import Compensator, raw_forces
 from hapex.runtime.rig import Rig
@@ -67,3 +69,20 @@ def build_hardware_rig(
     )
     rig_ref.append(rig)
     return rig
+
+
+def use_serial_calibration(rig: Rig, directory: Path | None = None) -> str:
+    """With the sensor open and the profile naming no calibration file: use
+    ``calibration/<sensor serial>.toml`` when it exists (in place of the tare taken at start).
+    Returns one line for the operator saying which compensation is in use."""
+    d = rig.profile.drivers
+    if d.calibration:
+        return f"force sensor: calibration {d.calibration} (named by the profile)"
+    serial = getattr(rig.sensor, "serial_number", None)
+    if not serial:
+        return "force sensor: no serial number read, no calibration file; tared at rest"
+    path = calibration_path(serial, directory if directory is not None else CALIBRATION_DIR)
+    if not path.is_file():
+        return f"force sensor {serial}: no calibration file {path}; tared at rest"
+    rig.monitor.compensate = calibration_compensator(load_calibration(path), [rig])
+    return f"force sensor {serial}: calibration {path}"

@@ -75,6 +75,7 @@ async def running(rig: Rig) -> AsyncIterator[Rig]:
     ``Rig.start`` takes control of the arm before it opens the sensor; when a later step fails
     (the sensor's port missing, the arm refusing control), the arm must still be stopped and
     released (zero, erase, release control, close the API) before the error is reported.
+    On real hardware, once the sensor is open, its calibration file is looked up by serial.
     """
     try:
         await rig.start()
@@ -85,6 +86,11 @@ async def running(rig: Rig) -> AsyncIterator[Rig]:
             pass
         raise
     try:
+        if rig.sim is None:  # real sensor: say which compensation is in use
+            from hapex.runtime.hardware import use_serial_calibration
+            from hapex.runtime.safety import say_stderr
+
+            say_stderr(f"hapex: {use_serial_calibration(rig)}")
         yield rig
     finally:
         await rig.stop()
