@@ -347,3 +347,29 @@ def test_a_control_step_that_starts_late_stops_the_move_with_watchdog():
     assert out.stop is not None and out.stop.reason is StopReason.WATCHDOG
     assert "late" in out.stop.detail
     assert result["speeds"] == ZERO  # at rest when move_line returned
+
+
+# -- a fault ends a jog: no reset makes a rig without its sensor safe ----------------------------
+
+
+def test_a_stale_sensor_ends_the_jog_and_no_reset_brings_it_back():
+    from hapex.runtime.jog_session import Jogger, parse_script
+
+    clock = SimClock()
+    rig = sim_rig(clock)
+    jogger = Jogger(rig)
+    done: list[bool] = []
+
+    async def scenario() -> None:
+        async with rig:
+            jogger.hold_orientation()
+            done.append(await jogger.execute(parse_script("x+")[0]))
+            rig.sim.sensor.make_stale()  # the DAQ stops sending
+            for cmd in parse_script("x+5 reset x+ x+"):
+                done.append(await jogger.execute(cmd))
+
+    clock.run(scenario())
+    assert done == [True, False, False, False, False]
+    assert jogger.log.moves == 2  # the one that stopped on the stale stream, nothing after
+    assert jogger.log.fault is not None and jogger.log.fault.startswith("stale_sensor")
+    assert jogger.log.events[-1].endswith("the rig cannot move safely, jog ends")

@@ -73,12 +73,19 @@ def parse_script(text: str) -> list[JogCommand]:
     return [parse_command(tok) for tok in text.replace(",", " ").split() if tok]
 
 
+# Stops after which the rig cannot move safely: the sensor stream or the arm link is gone.
+# Unlike a contact or a latched operator stop, no reset clears them: the jog ends.
+FAULT_REASONS = frozenset({StopReason.STALE_SENSOR, StopReason.SENSOR_FAULT, StopReason.ARM_FAULT})
+SAFETY_STOP_EXIT_CODE = 4
+
+
 @dataclass
 class JogLog:
     moves: int = 0
     contacts: int = 0
     refused: list[str] = field(default_factory=list)
     events: list[str] = field(default_factory=list)
+    fault: str | None = None  # the fault that ended the jog
 
 
 class Jogger:
@@ -103,7 +110,7 @@ class Jogger:
     async def execute(self, cmd: JogCommand) -> bool:
         """Run one command; False when the operator quits."""
         rig = self.rig
-        if cmd.kind == "quit" or self.quit_requested():
+        if cmd.kind == "quit" or self.quit_requested() or self._ended_by_fault():
             return False
         if cmd.kind == "step":
             self.step_m = cmd.value
@@ -151,7 +158,18 @@ class Jogger:
                 rig.latch.reset()
         else:
             self.say(f"tip at {np.round(ex.tip_m(), 4).tolist()} m")
-        return True
+        return not self._ended_by_fault()
+
+    def _ended_by_fault(self) -> bool:
+        """True (and said once) when a fault stop has happened on this rig."""
+        if self.log.fault is not None:
+            return True
+        for ev in self.rig.latch.history:
+            if ev.reason in FAULT_REASONS:
+                self.log.fault = f"{ev.reason.value}: {ev.detail}"
+                self.say(f"{self.log.fault}: the rig cannot move safely, jog ends")
+                return True
+        return False
 
     async def run(self, commands: AsyncIterator[JogCommand]) -> JogLog:
         async for cmd in commands:
@@ -229,6 +247,11 @@ def run_jog(req: JogRequest, interactive: Interactive | None = None) -> dict[str
                 for event in jogger.log.events:
                     run.log(event)
             log = jogger.log
+            stopped, code = None, 0
+            if guard.interrupted:
+                stopped, code = f"{guard.signal_name} from the operator", INTERRUPTED_EXIT_CODE
+            elif log.fault is not None:
+                stopped, code = log.fault, SAFETY_STOP_EXIT_CODE
             summary: dict[str, Any] = {
                 "moves": log.moves,
                 "contacts": log.contacts,
@@ -237,11 +260,11 @@ def run_jog(req: JogRequest, interactive: Interactive | None = None) -> dict[str
                 "joints_rad": end.get("joints_rad"),
                 "events": log.events,
                 "run_dir": str(out),
-                "stopped": f"{guard.signal_name} from the operator" if guard.interrupted else None,
-                "exit_code": INTERRUPTED_EXIT_CODE if guard.interrupted else 0,
+                "stopped": stopped,
+                "exit_code": code,
             }
             run.write_summary(summary)
-            run.log("finished" if not guard.interrupted else "saved after stop")
+            run.log(f"saved after stop: {stopped}" if stopped else "finished")
             run.close()
         if guard.interrupted:
             say_stderr(f"hapex: arm stopped; run saved in {out}")
