@@ -161,6 +161,30 @@ def test_protect_restores_the_handlers_when_nothing_was_signalled():
     assert signal.getsignal(signal.SIGINT) is before
 
 
+def test_before_the_guard_sigterm_ends_the_command_like_ctrl_c():
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt), safety.sigterm_as_interrupt():
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.05)
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_the_guard_takes_sigterm_over_and_keeps_it_after_a_signal():
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    guard = SignalGuard(StopLatch(), lambda: 0.0, say=lambda m: None)
+    try:
+        with safety.sigterm_as_interrupt():
+            with guard.protect():
+                os.kill(os.getpid(), signal.SIGTERM)  # the stop, not KeyboardInterrupt
+                time.sleep(0.01)
+            assert guard.interrupted and guard.signal_name == "SIGTERM"
+        assert signal.getsignal(signal.SIGTERM) == guard._plain_handler
+    finally:
+        atexit.unregister(safety._ignore_signals)
+        for s, h in before.items():
+            signal.signal(s, h)
+
+
 # -- confirmation before real motion --------------------------------------------------------
 
 

@@ -42,6 +42,7 @@ def explore(
 ) -> None:
     """Explore the grid by touch and write the map."""
     from hapex.runtime.explore_session import ExploreRequest, run_explore
+    from hapex.runtime.safety import sigterm_as_interrupt
 
     shape = parse_grid(grid)
     prof = load_profile(profile)
@@ -62,7 +63,8 @@ def explore(
         blend=blend,
     )
     console = Console(stderr=True)
-    summary = run_explore(req, console)
+    with sigterm_as_interrupt():
+        summary = run_explore(req, console)
     if not json_out:
         _print_summary(summary, Console())
     else:

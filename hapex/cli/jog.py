@@ -65,6 +65,7 @@ def jog(
 ) -> None:
     """Move the stick tip by steps along the base axes; contact stops the arm."""
     from hapex.runtime.jog_session import MAX_STEP_M, JogRequest, parse_script, run_jog
+    from hapex.runtime.safety import sigterm_as_interrupt
 
     if not 0.0 < step <= MAX_STEP_M:
         raise UserError(f"--step must be in (0, {MAX_STEP_M}] m")
@@ -92,7 +93,8 @@ def jog(
     async def keys(jogger: Jogger) -> None:
         await _interactive(jogger, console)
 
-    summary = run_jog(req, interactive=keys if commands is None else None)
+    with sigterm_as_interrupt():
+        summary = run_jog(req, interactive=keys if commands is None else None)
     if json_out:
         print(json.dumps(summary))
     else:

@@ -142,6 +142,24 @@ class SignalGuard:
                 self._set_plain()
 
 
+@contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Before a :class:`SignalGuard` takes over (nothing moves yet): SIGTERM ends the command
+    as Ctrl-C does, with ``KeyboardInterrupt`` (one line, exit 130) instead of a silent kill."""
+
+    def handler(_signum: int, _frame: FrameType | None) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.getsignal(signal.SIGTERM)
+    signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        # A guard that was signalled stays on to the end of the process: leave it.
+        if signal.getsignal(signal.SIGTERM) is handler:
+            signal.signal(signal.SIGTERM, previous)
+
+
 def _ignore_signals() -> None:
     for sig in GUARDED_SIGNALS:
         signal.signal(sig, signal.SIG_IGN)
