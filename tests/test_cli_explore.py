@@ -74,6 +74,7 @@ ERRORS = [
     (["--resume", "--out", "{tmp}/corrupt-journal"], "not a hapex journal"),
     (["--out", "/dev/null/x"], "cannot create the run folder /dev/null/x"),
     (["--seed", "many"], "'many' is not a valid integer"),
+    (["--seed", "-1"], "--seed must be a non-negative integer"),
     (["--no-such-option"], "No such option"),
     (["--arm", "kinova-usb"], "--fast runs on simulated time"),
 ]

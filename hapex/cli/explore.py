@@ -46,6 +46,8 @@ def explore(
 
     shape = parse_grid(grid)
     prof = load_profile(profile)
+    if seed < 0:
+        raise UserError(f"--seed must be a non-negative integer, got {seed}")
     if resume and out is None:
         raise UserError("--resume needs --out DIR: the folder of the run to continue")
     req = ExploreRequest(
