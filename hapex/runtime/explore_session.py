@@ -80,7 +80,8 @@ def dry_run_plan(
     if not entry:
         return ["no cell of the nearest layer is in reach: nothing to explore"]
     current = entry[0]
-    lines = [f"enter {current} from the front at {np.round(grid.center_m(current), 3).tolist()} m"]
+    centre = np.round(grid.center_m(current), 3).tolist()
+    lines = [f"enter {current} (centre {centre} m) from in front of the grid"]
     cells.classify(current, CellState.FREE)
     for _ in range(n - 1):
         step = planner.next_step(cells, current, in_reach)
