@@ -116,8 +116,13 @@ class ToolConfig:
         """This tool held at the second exploring orientation."""
         from dataclasses import replace
 
-        return replace(self, pitch_deg=self.second_pitch_deg, yaw_deg=self.second_yaw_deg,
-                       roll_deg=self.second_roll_deg, second_pass=False)
+        return replace(
+            self,
+            pitch_deg=self.second_pitch_deg,
+            yaw_deg=self.second_yaw_deg,
+            roll_deg=self.second_roll_deg,
+            second_pass=False,
+        )
 
     def __post_init__(self) -> None:
         for key in (

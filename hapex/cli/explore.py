@@ -44,6 +44,7 @@ def explore(
 ) -> None:
     """Explore the grid by touch and write the map."""
     from hapex.runtime.explore_session import ExploreRequest, run_explore
+    from hapex.runtime.safety import sigterm_as_interrupt
 
     if resume and out is None:
         raise UserError("--resume needs --out DIR: the folder of the run to continue")
@@ -52,6 +53,8 @@ def explore(
     planner = planner or previous.get("planner") or "sweep"
     seed = seed if seed is not None else int(previous.get("seed", 0))
     world = world or previous.get("world", "")
+    if seed < 0:
+        raise UserError(f"--seed must be a non-negative integer, got {seed}")
     prof = load_profile(profile)
     req = ExploreRequest(
         profile=prof,
@@ -68,7 +71,8 @@ def explore(
         blend=blend,
     )
     console = Console(stderr=True)
-    summary = run_explore(req, console)
+    with sigterm_as_interrupt():
+        summary = run_explore(req, console)
     if not json_out:
         _print_summary(summary, Console())
     else:

@@ -16,7 +16,6 @@ from rich.console import Console
 
 from hapex import mapio
 from hapex.config import ArmDriver, Profile
-from hapex.core.control import StopReason
 from hapex.core.grid import CellState, GridSpec
 from hapex.core.kinematics import ArmModel
 from hapex.core.map import ExplorationMap
@@ -25,11 +24,18 @@ from hapex.core.reach import ReachMap, compute_reach
 from hapex.core.world import load_world
 from hapex.errors import UserError
 from hapex.runtime.clock import Clock, RealClock, SimClock
-from hapex.runtime.explorer import ExploreAborted, Explorer
+from hapex.runtime.explorer import ExploreAborted, Explorer, ExploreResult
 from hapex.runtime.passes import Pass, explore_passes
 from hapex.runtime.rig import Rig, build_sim_rig
 from hapex.runtime.runlog import RunFolder, default_run_dir
-from hapex.runtime.safety import SignalGuard, confirm_motion
+from hapex.runtime.safety import (
+    INTERRUPTED_EXIT_CODE,
+    SignalGuard,
+    confirm_motion,
+    force_stop,
+    say_stderr,
+)
+from hapex.runtime.session import running
 from hapex.ui.live import LiveView
 
 
@@ -75,7 +81,8 @@ def dry_run_plan(
     if not entry:
         return ["no cell of the nearest layer is in reach: nothing to explore"]
     current = entry[0]
-    lines = [f"enter {current} from the front at {np.round(grid.center_m(current), 3).tolist()} m"]
+    centre = np.round(grid.center_m(current), 3).tolist()
+    lines = [f"enter {current} (centre {centre} m) from in front of the grid"]
     cells.classify(current, CellState.FREE)
     for _ in range(n - 1):
         step = planner.next_step(cells, current, in_reach)
@@ -124,6 +131,9 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         "profile": profile.name,
     }
     if req.dry_run:
+        arm_report: dict[str, Any] = {}
+        if profile.drivers.arm is not ArmDriver.MOCK:
+            arm_report = _dry_run_hardware(profile, grid, model, console)
         plan = dry_run_plan(grid, reach, req.planner, req.seed)
         console.print(
             f"[bold]dry run[/]: nothing moves. {reach.in_reach_count} of "
@@ -133,6 +143,7 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
             console.print("  " + line)
         return {
             **base_summary,
+            **arm_report,
             "dry_run": True,
             "in_reach": reach.in_reach_count,
             "first_moves": plan,
@@ -156,6 +167,8 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         and not (Path(out) / mapio.JOURNAL_FILE).exists()
     ):
         raise UserError(f"nothing to resume in {out}: no map or journal there")
+    # A corrupt map or journal is refused before the run folder is touched.
+    cells = mapio.resume_map(Path(out), grid) if req.resume else ExplorationMap(grid)
     run = RunFolder(
         Path(out),
         "explore",
@@ -163,13 +176,12 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         {k: str(v) for k, v in req.__dict__.items() if k != "profile"},
         exist_ok=req.resume,
     )
-    cells = mapio.resume_map(Path(out), grid) if req.resume else ExplorationMap(grid)
     if req.resume:
         run.log(f"resumed with {grid.cell_count - cells.unknown_count} classified cells")
     journal = mapio.Journal(Path(out) / mapio.JOURNAL_FILE, grid)
     view = LiveView(console)
     explorer = Explorer(rig, grid, planner, reach, cells=cells)  # replaced by each pass
-    guard = SignalGuard(rig.latch, clock.now_s, on_force_exit=lambda: _force_stop(rig))
+    guard = SignalGuard(rig.latch, clock.now_s, on_force_exit=lambda: force_stop(rig))
     stopped: str | None = None
     exit_code = 0
 
@@ -183,7 +195,8 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         nonlocal stopped, exit_code
         guard.install()
         try:
-            async with rig:
+            async with running(rig):
+                t_run0_s = clock.now_s()
                 try:
                     nonlocal result
                     result = await explore_passes(
@@ -198,24 +211,66 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
                         on_explorer=_track,
                     )
                 except ExploreAborted as e:
+                    # The explorer records its time only when it finishes the map.
+                    explorer.result.sim_time_s = clock.now_s() - t_run0_s
                     stopped = f"{e.reason.value}: {e.detail}"
-                    exit_code = 130 if e.reason is StopReason.OPERATOR else 4
+                    exit_code = INTERRUPTED_EXIT_CODE if guard.interrupted else 4
                     run.log(f"stopped: {stopped}")
         finally:
             guard.uninstall()
 
-    try:
-        with view:
-            clock.run(main())
-    finally:
-        journal.close()
-        mapio.save_map(explorer.map, Path(out) / mapio.MAP_FILE)
-        run.write_forces(rig.samples)
-        run.write_trajectory(rig.executor.trajectory)
-    mapio.export_octomap(explorer.map, Path(out) / "map.bt")
-    mapio.export_ply(explorer.map, Path(out) / "map.ply")
-    r = result if result is not None else explorer.result
-    summary = {
+    with guard.protect():
+        try:
+            with view:
+                clock.run(main())
+        except BaseException as e:
+            run.log(f"failed: {type(e).__name__}: {e}")
+            raise
+        finally:
+            journal.close()
+            mapio.save_map(explorer.map, Path(out) / mapio.MAP_FILE)
+            run.write_forces(rig.samples)
+            run.write_trajectory(rig.executor.trajectory)
+        mapio.export_octomap(explorer.map, Path(out) / "map.bt")
+        mapio.export_ply(explorer.map, Path(out) / "map.ply")
+        r = result if result is not None else explorer.result
+        summary = _summary(base_summary, r, explorer, rig, w0, out, stopped, exit_code)
+        summary["passes"] = len(passes)
+        summary["speedup"] = (
+            r.sim_time_s / r.wall_time_s if req.fast and r.wall_time_s > 0 else None
+        )
+        summary["time_budget_s"] = 1.3 * r.grid_path_m / profile.motion.probe_speed_mps
+        if rig.sim is not None:
+            # Ground truth (simulated rig only): the arm itself never touched a world box.
+            from hapex.sim.audit import arm_world_contacts
+
+            hits = arm_world_contacts(model, (p.q_rad for p in rig.executor.trajectory), world)
+            summary["arm_world_contacts"] = len(hits)
+            if hits:
+                run.log(f"ARM TOUCHED THE WORLD (ground truth): {hits[:5]}")
+        run.write_summary({**summary, "refusal_details": r.refusals})
+        run.log("finished" if not stopped else f"saved after stop: {stopped}")
+        run.close()
+    if guard.interrupted and stopped:
+        say_stderr(
+            f"hapex: arm stopped; run saved in {out} "
+            f"({explorer.map.grid.cell_count - explorer.map.unknown_count} cells classified); "
+            f"continue with --resume --out {out}"
+        )
+    return summary
+
+
+def _summary(
+    base_summary: dict[str, Any],
+    r: ExploreResult,
+    explorer: Explorer,
+    rig: Rig,
+    w0: float,
+    out: Path,
+    stopped: str | None,
+    exit_code: int,
+) -> dict[str, Any]:
+    return {
         **base_summary,
         "cells": explorer.map.counts_by_name(),
         "moves": r.moves + r.bumps,
@@ -231,10 +286,7 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         "sim_time_s": r.sim_time_s,
         "wall_time_s": time.perf_counter() - w0,
         "loop_wall_time_s": r.wall_time_s,  # the exploration itself (no set-up, no saving)
-        "speedup": r.sim_time_s / r.wall_time_s if req.fast and r.wall_time_s > 0 else None,
         "deferred_retries": r.deferred_retries,
-        "passes": len(passes),
-        "time_budget_s": 1.3 * r.grid_path_m / profile.motion.probe_speed_mps,
         "firmware_truncated_cycles": rig.sim.mock.truncated_cycles if rig.sim else None,
         "firmware_truncated_moving_cycles": (
             rig.sim.mock.truncated_moving_cycles if rig.sim else None
@@ -245,24 +297,31 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
         "stopped": stopped,
         "exit_code": exit_code,
     }
-    if rig.sim is not None:
-        # Ground truth (simulated rig only): the arm itself never touched a world box.
-        from hapex.sim.audit import arm_world_contacts
-
-        hits = arm_world_contacts(model, (p.q_rad for p in rig.executor.trajectory), world)
-        summary["arm_world_contacts"] = len(hits)
-        if hits:
-            run.log(f"ARM TOUCHED THE WORLD (ground truth): {hits[:5]}")
-    run.write_summary({**summary, "refusal_details": r.refusals})
-    run.log("finished" if not stopped else f"saved after stop: {stopped}")
-    run.close()
-    return summary
 
 
-def _force_stop(rig: Rig) -> None:
-    try:
-        rig.pacer.zero(rig.clock.now_s())
-        rig.arm.halt()
-        rig.arm.stop()
-    except Exception:  # noqa: BLE001 - last resort on the way out
-        pass
+def _dry_run_hardware(
+    profile: Profile, grid: GridSpec, model: ArmModel, console: Console
+) -> dict[str, Any]:
+    """Start the real rig with its arm behind :class:`DryRunArm` (connect and read only; every
+    command that would move it is withheld in the driver) and report where the arm is."""
+    from hapex.runtime.hardware import build_hardware_rig
+
+    clock = RealClock()
+    rig = build_hardware_rig(profile, clock, grid, model, dry_run=True)
+    report: dict[str, Any] = {}
+
+    async def read() -> None:
+        async with running(rig):
+            q = np.asarray(rig.executor.measured_q())
+            report["arm_joints_deg"] = np.round(np.degrees(q), 2).tolist()
+            report["tip_m"] = np.round(rig.executor.tip_m(q), 4).tolist()
+
+    clock.run(read())
+    withheld = getattr(rig.arm, "withheld", [])
+    report["withheld_commands"] = len(withheld)
+    console.print(
+        f"[bold]dry run[/] on {profile.drivers.arm.value}: arm at joints "
+        f"{report['arm_joints_deg']} deg, stick tip at {report['tip_m']} m; "
+        f"{len(withheld)} motion command(s) withheld by the driver"
+    )
+    return report

@@ -475,9 +475,9 @@ class Explorer:
         self.classify_unreachable()
         self._apply_resumed_scene()
         try:
-            if self.current is None or not self.map.is_free(self.current):
-                if not await self._enter():
-                    return self._finish(w0, t0)
+            needs_entry = self.current is None or not self.map.is_free(self.current)
+            if needs_entry and not await self._enter():
+                return self._finish(w0, t0)
             assert self.current is not None
             while True:
                 self._check_stop_requests()
