@@ -7,6 +7,8 @@ joints), not what the loop believes.
 
 from __future__ import annotations
 
+import asyncio
+
 import numpy as np
 import pytest
 from simrig import (
@@ -421,6 +423,45 @@ def test_exactly_one_point_every_10_ms_two_per_control_step_and_zero_after() -> 
     late = [qd for t, qd in sends if t > last_cmd_t + 0.03]
     assert late and all(qd == ZERO for qd in late)
     assert mock.velocities_rad_s == ZERO
+
+
+def test_when_the_control_loop_dies_mid_move_the_dead_man_stops_the_arm() -> None:
+    """The loop task is cancelled in the middle of a move (as if it crashed): nobody zeroes
+    the pacer, so the dead-man must: the last command goes out for at most its stale time,
+    then only zeros, and the base comes to rest."""
+    a = np.array([0.63, -0.06, 0.10])
+    rig, clock = make_rig(EMPTY, None, solve(a))
+    mock = mock_of(rig)
+    sends: list[tuple[float, tuple[float, ...]]] = []
+    original_send = mock.send_joint_velocity_point
+
+    def send(qd):  # type: ignore[no-untyped-def]
+        original_send(qd)
+        sends.append((clock.now_s(), tuple(qd)))
+
+    mock.send_joint_velocity_point = send  # type: ignore[method-assign]
+    died: list[float] = []
+
+    async def body() -> None:
+        task = asyncio.ensure_future(
+            rig.executor.move_line(a + np.array([0.0, 0.12, 0.0]), 0.1, MoveKind.PROBE)
+        )
+        await clock.sleep(0.5)
+        task.cancel()
+        died.append(clock.now_s())
+        with pytest.raises(asyncio.CancelledError):
+            await task
+        await clock.sleep(0.3)
+
+    run_on(rig, clock, body)
+    moving = [t for t, qd in sends if t < died[0] and qd != ZERO]
+    assert moving, "the move had not started"
+    last_nonzero = max(t for t, qd in sends if qd != ZERO)
+    stale_after_s = 1.5 * profile().motion.control_period_s  # what the rig gives its pacer
+    assert last_nonzero - died[0] <= stale_after_s + mock.limits.cycle_period_s
+    assert all(qd == ZERO for t, qd in sends if t > last_nonzero)
+    assert mock.velocities_rad_s == ZERO
+    assert rig.pacer.stale_count > 0
 
 
 def test_the_pacer_dead_man_sends_zero_once_the_command_goes_stale() -> None:
