@@ -292,6 +292,24 @@ def test_fast_move_on_the_rig_slows_the_reference_and_keeps_the_line() -> None:
     assert float(np.linalg.norm(true_tip(rig) - b)) < 0.002
 
 
+def test_the_ramp_between_the_two_points_of_a_step_never_leaves_the_limits() -> None:
+    rig, _clock = make_rig(EMPTY, None, solve(np.array([0.63, 0.0, 0.10])))
+    ex = rig.executor
+    limit = np.asarray(rig.arm.limits.speed_rad_s)
+    # A joint at its limit (within rounding) and not changing: no ramp needed, no NaN.
+    qd = limit * (1.0 + 1e-15)
+    assert ex._ramp_within_limits(qd, np.zeros(6)) == 1.0
+    # Accelerating at the limit: the ramp shrinks so both points stay within it.
+    qd = 0.9 * limit
+    delta = 0.2 * limit
+    f = ex._ramp_within_limits(qd, delta)
+    assert 0.0 < f < 1.0
+    assert np.all(np.abs(qd + f * delta) <= limit * (1 + 1e-12))
+    assert np.all(np.abs(qd - f * delta) <= limit)
+    # Well within the limits: the ramp is kept whole.
+    assert ex._ramp_within_limits(0.2 * limit, 0.1 * limit) == 1.0
+
+
 # -- contact stop and retract --------------------------------------------------------------
 
 

@@ -224,7 +224,7 @@ class MotionExecutor:
         the joint speed limits (``qd`` itself already is: the controller scaled it)."""
         limit = np.asarray(self.arm.limits.speed_rad_s, dtype=float)
         peak = np.abs(qd_rad_s) + np.abs(delta_rad_s)
-        over = peak > limit
+        over = (peak > limit) & (np.abs(delta_rad_s) > 0.0)
         if not np.any(over):
             return 1.0
         room = np.maximum(limit[over] - np.abs(qd_rad_s[over]), 0.0)
