@@ -496,3 +496,20 @@ def test_the_pacer_dead_man_sends_zero_once_the_command_goes_stale() -> None:
     # A halted arm holds only the zero it was given.
     mock.halt()
     assert mock.queue_length == 1
+
+
+def test_the_pacer_refuses_a_non_finite_command_and_sends_zero() -> None:
+    mock = mock_of(make_rig(EMPTY, None, solve(np.array([0.63, 0.0, 0.10])))[0])
+    mock.connect()
+    mock.start()
+    pacer = VelocityPacer(mock, stale_after_s=0.03)
+    good = (0.1, 0.0, 0.0, 0.0, 0.0, 0.0)
+    pacer.set_command(good, 0.0)
+    assert pacer.cycle(0.001) == good
+    for bad in ((float("nan"),) + good[1:], good[:5] + (float("inf"),)):
+        with pytest.raises(ValueError, match="non-finite"):
+            pacer.set_command(good, 0.005, then_rad_s=bad)
+        assert pacer.cycle(0.011) == ZERO  # the previous command is not repeated either
+    with pytest.raises(ValueError, match="non-finite"):
+        pacer.set_command((float("nan"),) * 6, 0.02)
+    assert pacer.cycle(0.021) == ZERO

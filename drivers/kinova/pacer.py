@@ -10,6 +10,7 @@ is never repeated; zero is sent instead.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 from drivers.kinova.arm import DOF, Arm
@@ -45,6 +46,12 @@ class VelocityPacer:
         """
         if len(qd_rad_s) != DOF or (then_rad_s is not None and len(then_rad_s) != DOF):
             raise ValueError(f"expected {DOF} joint velocities")
+        values = list(qd_rad_s) + ([] if then_rad_s is None else list(then_rad_s))
+        if not all(math.isfinite(float(v)) for v in values):
+            # Never stream NaN or infinity: the base's handling of it is undefined (the mock
+            # clamps NaN to full speed). Zero from now on, and tell the caller.
+            self.zero(now_s)
+            raise ValueError(f"non-finite joint velocity command {tuple(values)}")
         self._command = tuple(float(v) for v in qd_rad_s)
         self._then = None if then_rad_s is None else tuple(float(v) for v in then_rad_s)
         self._command_time_s = now_s
