@@ -7,6 +7,8 @@ joints), not what the loop believes.
 
 from __future__ import annotations
 
+import asyncio
+
 import numpy as np
 import pytest
 from simrig import (
@@ -290,6 +292,24 @@ def test_fast_move_on_the_rig_slows_the_reference_and_keeps_the_line() -> None:
     assert float(np.linalg.norm(true_tip(rig) - b)) < 0.002
 
 
+def test_the_ramp_between_the_two_points_of_a_step_never_leaves_the_limits() -> None:
+    rig, _clock = make_rig(EMPTY, None, solve(np.array([0.63, 0.0, 0.10])))
+    ex = rig.executor
+    limit = np.asarray(rig.arm.limits.speed_rad_s)
+    # A joint at its limit (within rounding) and not changing: no ramp needed, no NaN.
+    qd = limit * (1.0 + 1e-15)
+    assert ex._ramp_within_limits(qd, np.zeros(6)) == 1.0
+    # Accelerating at the limit: the ramp shrinks so both points stay within it.
+    qd = 0.9 * limit
+    delta = 0.2 * limit
+    f = ex._ramp_within_limits(qd, delta)
+    assert 0.0 < f < 1.0
+    assert np.all(np.abs(qd + f * delta) <= limit * (1 + 1e-12))
+    assert np.all(np.abs(qd - f * delta) <= limit)
+    # Well within the limits: the ramp is kept whole.
+    assert ex._ramp_within_limits(0.2 * limit, 0.1 * limit) == 1.0
+
+
 # -- contact stop and retract --------------------------------------------------------------
 
 
@@ -423,6 +443,45 @@ def test_exactly_one_point_every_10_ms_two_per_control_step_and_zero_after() -> 
     assert mock.velocities_rad_s == ZERO
 
 
+def test_when_the_control_loop_dies_mid_move_the_dead_man_stops_the_arm() -> None:
+    """The loop task is cancelled in the middle of a move (as if it crashed): nobody zeroes
+    the pacer, so the dead-man must: the last command goes out for at most its stale time,
+    then only zeros, and the base comes to rest."""
+    a = np.array([0.63, -0.06, 0.10])
+    rig, clock = make_rig(EMPTY, None, solve(a))
+    mock = mock_of(rig)
+    sends: list[tuple[float, tuple[float, ...]]] = []
+    original_send = mock.send_joint_velocity_point
+
+    def send(qd):  # type: ignore[no-untyped-def]
+        original_send(qd)
+        sends.append((clock.now_s(), tuple(qd)))
+
+    mock.send_joint_velocity_point = send  # type: ignore[method-assign]
+    died: list[float] = []
+
+    async def body() -> None:
+        task = asyncio.ensure_future(
+            rig.executor.move_line(a + np.array([0.0, 0.12, 0.0]), 0.1, MoveKind.PROBE)
+        )
+        await clock.sleep(0.5)
+        task.cancel()
+        died.append(clock.now_s())
+        with pytest.raises(asyncio.CancelledError):
+            await task
+        await clock.sleep(0.3)
+
+    run_on(rig, clock, body)
+    moving = [t for t, qd in sends if t < died[0] and qd != ZERO]
+    assert moving, "the move had not started"
+    last_nonzero = max(t for t, qd in sends if qd != ZERO)
+    stale_after_s = 1.5 * profile().motion.control_period_s  # what the rig gives its pacer
+    assert last_nonzero - died[0] <= stale_after_s + mock.limits.cycle_period_s
+    assert all(qd == ZERO for t, qd in sends if t > last_nonzero)
+    assert mock.velocities_rad_s == ZERO
+    assert rig.pacer.stale_count > 0
+
+
 def test_the_pacer_dead_man_sends_zero_once_the_command_goes_stale() -> None:
     mock = mock_of(make_rig(EMPTY, None, solve(np.array([0.63, 0.0, 0.10])))[0])
     mock.connect()
@@ -437,3 +496,20 @@ def test_the_pacer_dead_man_sends_zero_once_the_command_goes_stale() -> None:
     # A halted arm holds only the zero it was given.
     mock.halt()
     assert mock.queue_length == 1
+
+
+def test_the_pacer_refuses_a_non_finite_command_and_sends_zero() -> None:
+    mock = mock_of(make_rig(EMPTY, None, solve(np.array([0.63, 0.0, 0.10])))[0])
+    mock.connect()
+    mock.start()
+    pacer = VelocityPacer(mock, stale_after_s=0.03)
+    good = (0.1, 0.0, 0.0, 0.0, 0.0, 0.0)
+    pacer.set_command(good, 0.0)
+    assert pacer.cycle(0.001) == good
+    for bad in ((float("nan"),) + good[1:], good[:5] + (float("inf"),)):
+        with pytest.raises(ValueError, match="non-finite"):
+            pacer.set_command(good, 0.005, then_rad_s=bad)
+        assert pacer.cycle(0.011) == ZERO  # the previous command is not repeated either
+    with pytest.raises(ValueError, match="non-finite"):
+        pacer.set_command((float("nan"),) * 6, 0.02)
+    assert pacer.cycle(0.021) == ZERO
