@@ -87,7 +87,7 @@ def _previous_args(out: Path) -> dict[str, str]:
     """What the run being resumed was started with (grid, planner, seed, world)."""
     cfg = Path(out) / "config.json"
     if not cfg.exists():
-        raise UserError(f"nothing to resume in {out}: no config.json there")
+        return {}  # the map and journal, checked next, say whether there is a run to resume
     try:
         args = json.loads(cfg.read_text()).get("args", {})
     except (OSError, ValueError) as e:
