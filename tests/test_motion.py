@@ -27,6 +27,7 @@ from simrig import (
     true_tip,
 )
 
+from drivers.kinova.mock import MockArm
 from drivers.kinova.pacer import ZERO, VelocityPacer
 from hapex.core.approach import Refusal, check_line
 from hapex.core.collision import CollisionScene
@@ -513,3 +514,57 @@ def test_the_pacer_refuses_a_non_finite_command_and_sends_zero() -> None:
     with pytest.raises(ValueError, match="non-finite"):
         pacer.set_command((float("nan"),) * 6, 0.02)
     assert pacer.cycle(0.021) == ZERO
+
+
+def _singular_stop(controlled: bool) -> tuple[MockArm, list[int], float, float]:
+    """Run the jog through the singularity; return the mock, the trip cycle and the tip's
+    distance from the line at the trip and at rest."""
+    import hapex.runtime.rig as rig_module
+
+    saved = rig_module.CONTROLLED_STOPS
+    if not controlled:
+        rig_module.CONTROLLED_STOPS = frozenset()
+    try:
+        rig, clock = make_rig(EMPTY, None, solve(SING_START))
+        mock = mock_of(rig)
+        mock.record = True
+        trip_cycle: list[int] = []
+        at_trip: list[np.ndarray] = []
+
+        def note(_e: object) -> None:
+            trip_cycle.append(mock.cycles)
+            at_trip.append(true_tip(rig))
+
+        rig.latch.on_trip(note)
+        out = run_on(rig, clock, lambda: rig.executor.move_line(SING_END, 0.1, MoveKind.JOG))
+        assert out.reason is StopReason.SINGULARITY
+    finally:
+        rig_module.CONTROLLED_STOPS = saved
+    a, b = np.asarray(SING_START), np.asarray(SING_END)
+    u = (b - a) / np.linalg.norm(b - a)
+
+    def off_line_m(tip: np.ndarray) -> float:
+        p = tip - a
+        return float(np.linalg.norm(p - np.dot(p, u) * u))
+
+    return mock, trip_cycle, off_line_m(at_trip[0]), off_line_m(true_tip(rig))
+
+
+def test_a_predicted_stop_brakes_every_joint_together_and_keeps_closer_to_the_line() -> None:
+    # A plain zero lets the firmware slow each joint on its own (the fastest joint last), which
+    # bends the tool off the path whose stopping point the loop checked. A predicted stop
+    # brakes all joints in proportion instead, within the acceleration limits.
+    mock, trip_cycle, at_trip_m, at_rest_m = _singular_stop(controlled=True)
+    after = [r.commanded_rad_s for r in mock.history if r.cycle > trip_cycle[0]]
+    moving = [np.asarray(c) for c in after if c is not None and any(c)]
+    assert len(moving) >= 2
+    first = moving[0]
+    j = int(np.argmax(np.abs(first)))
+    for point in moving[1:]:
+        assert np.allclose(point, first * (point[j] / first[j]), atol=1e-12)
+        assert abs(point[j]) < abs(first[j])
+    assert mock.truncated_moving_cycles == 0
+    _, _, plain_at_trip_m, plain_at_rest_m = _singular_stop(controlled=False)
+    assert plain_at_trip_m == pytest.approx(at_trip_m, abs=1e-6)  # the same run up to the stop
+    # Off the line by less than half of what the firmware's own per-joint stop gives.
+    assert at_rest_m - at_trip_m < 0.5 * (plain_at_rest_m - plain_at_trip_m)

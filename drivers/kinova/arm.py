@@ -100,6 +100,11 @@ class Arm(ABC):
         """
         self.send_joint_velocity_point((0.0,) * DOF)
 
+    def erase_queue(self) -> None:
+        """Drop the queued points without adding one (a controlled stop sends its own ramp
+        next). Backends without a queue erase fall back to :meth:`halt`, the immediate stop."""
+        self.halt()
+
     def __enter__(self) -> Arm:
         self.connect()
         return self

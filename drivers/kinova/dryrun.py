@@ -36,6 +36,9 @@ class DryRunArm(Arm):
     def halt(self) -> None:
         self.withheld.append("halt")
 
+    def erase_queue(self) -> None:
+        self.withheld.append("erase_queue")
+
     def read_joint_positions_rad(self) -> tuple[float, ...]:
         return self.inner.read_joint_positions_rad()
 

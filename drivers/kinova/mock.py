@@ -134,6 +134,10 @@ class MockArm(Arm):
             return
         self._queue.append(tuple(float(v) for v in qd_rad_s))
 
+    def erase_queue(self) -> None:
+        self._check_link()
+        self._queue.clear()
+
     def halt(self) -> None:
         self._check_link()
         self._queue.clear()

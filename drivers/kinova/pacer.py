@@ -26,6 +26,7 @@ class VelocityPacer:
         self._stale_after_s = stale_after_s
         self._command: tuple[float, ...] = ZERO
         self._then: tuple[float, ...] | None = None
+        self._ramp: list[tuple[float, ...]] = []
         self._command_time_s: float | None = None
         self.sent_count = 0
         self.stale_count = 0
@@ -54,12 +55,30 @@ class VelocityPacer:
             raise ValueError(f"non-finite joint velocity command {tuple(values)}")
         self._command = tuple(float(v) for v in qd_rad_s)
         self._then = None if then_rad_s is None else tuple(float(v) for v in then_rad_s)
+        self._ramp = []
         self._command_time_s = now_s
 
     def zero(self, now_s: float) -> None:
-        """Command zero velocity from now on (also what happens when commands stop)."""
+        """Command zero velocity from now on (also what happens when commands stop). A braking
+        ramp under way (:meth:`brake`) carries on: it is the way to zero that keeps the path."""
         self._command = ZERO
         self._then = None
+
+    def brake(self, now_s: float) -> int:
+        """A controlled stop: from the last point sent, every joint slows in proportion, so the
+        joints stop together and the tool stays on its path (a plain zero lets the firmware
+        slow each joint on its own at its limit, each stopping at its own time and bending the
+        path). Its length is set by the joint that needs longest at the acceleration limit.
+        Returns the number of cycles."""
+        lim = self._arm.limits
+        v0 = self.last_sent
+        n = 0
+        for v, a in zip(v0, lim.accel_rad_s2, strict=True):
+            n = max(n, math.ceil(abs(v) / (a * lim.cycle_period_s) - 1e-9))
+        self._ramp = [tuple(v * (1.0 - k / n) for v in v0) for k in range(1, n + 1)]
+        self._command = ZERO
+        self._then = None
+        return n
         self._command_time_s = now_s
 
     def current(self, now_s: float) -> tuple[float, ...]:
@@ -69,8 +88,9 @@ class VelocityPacer:
         return self._command
 
     def cycle(self, now_s: float) -> tuple[float, ...]:
-        """Send exactly one point: the fresh command, or zero; return what was sent."""
-        point = self.current(now_s)
+        """Send exactly one point: the braking ramp's next, the fresh command, or zero; return
+        what was sent."""
+        point = self._ramp.pop(0) if self._ramp else self.current(now_s)
         if point is ZERO and self._command is not ZERO:
             self.stale_count += 1
         self._arm.send_joint_velocity_point(point)

@@ -246,6 +246,11 @@ class KinovaUsbArm(Arm):
         finally:
             sdk.send_basic_trajectory(velocity_point(ZERO_RAD_S))
 
+    def erase_queue(self) -> None:
+        """EraseAllTrajectories only: the pacer's braking ramp follows (a controlled stop)."""
+        self._require(UsbArmState.CONTROLLING)
+        self.sdk.erase_all_trajectories()
+
     def home(self) -> None:
         self._require(UsbArmState.CONNECTED, UsbArmState.CONTROLLING)
         if self.state is UsbArmState.CONNECTED:

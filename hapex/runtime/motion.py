@@ -143,7 +143,7 @@ class MotionExecutor:
         self.joint_accel_share = 0.5
         self._counts_rad = np.asarray(arm.limits.encoder_resolution_rad, dtype=float)
         # The second level of the dead-man: a step starting this late stops the move.
-        self.watchdog_s = period_s
+        self.watchdog_s = 1.5 * period_s
         # Ground truth (simulated rig only): the true tip position, for benchmarks.
         self.truth_tip: Callable[[], np.ndarray] | None = None
         self.true_errors_m: list[float] = []

@@ -44,6 +44,14 @@ from hapex.runtime.stop import StopEvent, StopLatch
 from hapex.sim.contact import dome_force, stick_contact, weight_base_n
 
 PACER_PHASE_S = 0.001
+CONTROLLED_STOPS = frozenset(
+    {
+        StopReason.COLLISION_PREDICTED,
+        StopReason.SINGULARITY,
+        StopReason.TRACKING_ERROR,
+        StopReason.JOINT_LIMIT,
+    }
+)
 FIRMWARE_PHASE_S = 0.005
 
 
@@ -156,10 +164,21 @@ class Rig:
 
     # -- stops ------------------------------------------------------------------------------
     def _halt(self, event: StopEvent) -> None:
-        """Latched stop: zero velocity now, in the caller's context (no await)."""
-        self.pacer.zero(self.clock.now_s())
+        """Latched stop, in the caller's context (no await).
+
+        A contact or a fault stops at once: zero velocity, the queue erased (the firmware then
+        decelerates every joint at its limit, the fastest stop there is). A stop the motion
+        loop predicted (collision ahead, singularity, tracking error, joint limit) brakes under
+        control instead: all joints slow together, so the tool stays on the path whose stopping
+        point the loop checked, rather than bending off it."""
+        now = self.clock.now_s()
         try:
-            self.arm.halt()
+            if event.reason in CONTROLLED_STOPS:
+                self.arm.erase_queue()
+                self.pacer.brake(now)
+            else:
+                self.pacer.zero(now)
+                self.arm.halt()
         except DriverError as e:  # the link is gone: nothing more can be sent
             self.fault = e
 

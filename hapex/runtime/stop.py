@@ -12,6 +12,21 @@ from dataclasses import dataclass
 from hapex.core.control import StopReason
 
 
+# Stops that only an explicit operator reset clears: the emergency stop, and faults (a stale or
+# failed sensor, an arm fault, a control loop that fell behind). A contact or predicted stop is
+# reset by the stop-and-retract protocol; these must not be, or a fault that tripped while a
+# contact held the latch would be cleared by the retract and the run would go on without it.
+OPERATOR_RESET_ONLY = frozenset(
+    {
+        StopReason.EMERGENCY_STOP,
+        StopReason.STALE_SENSOR,
+        StopReason.SENSOR_FAULT,
+        StopReason.ARM_FAULT,
+        StopReason.WATCHDOG,
+    }
+)
+
+
 @dataclass(frozen=True)
 class StopEvent:
     reason: StopReason
@@ -42,7 +57,7 @@ class StopLatch:
 
     def trip(self, reason: StopReason, t_s: float, detail: str = "") -> StopEvent:
         event = StopEvent(reason, t_s, detail)
-        if reason is StopReason.EMERGENCY_STOP:
+        if reason in OPERATOR_RESET_ONLY:
             if self._emergency is None:
                 self._emergency = event
         elif self._event is None:
@@ -53,7 +68,8 @@ class StopLatch:
         return event
 
     def reset(self, emergency: bool = False) -> None:
-        """Clear the latch. An emergency stop needs ``emergency=True`` (an operator action)."""
+        """Clear the latch. An emergency stop or a fault needs ``emergency=True`` (an operator
+        action)."""
         self._event = None
         if emergency:
             self._emergency = None
