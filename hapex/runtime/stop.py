@@ -11,7 +11,6 @@ from dataclasses import dataclass
 
 from hapex.core.control import StopReason
 
-
 # Stops that only an explicit operator reset clears: the emergency stop, and faults (a stale or
 # failed sensor, an arm fault, a control loop that fell behind). A contact or predicted stop is
 # reset by the stop-and-retract protocol; these must not be, or a fault that tripped while a
