@@ -211,6 +211,8 @@ def calibrate_sensor(
     sim_false_offset_n: float = typer.Option(0.0, "--sim-false-offset-n", hidden=True),
 ) -> None:
     """Guided calibration of the force sensor: tare, noise, stick weight, thresholds."""
+    if seed < 0:
+        raise UserError(f"--seed must be a non-negative integer, got {seed}")
     prof = load_profile(profile)
     settings = settings_for(prof, rest_s, hold_s)
     # --out names a file when it ends in .toml, else a directory (created if needed).

@@ -290,7 +290,15 @@ class Rig:
         await self.sensor.close()
 
     async def __aenter__(self) -> Rig:
-        await self.start()
+        try:
+            await self.start()
+        except BaseException:
+            # Control may already be taken: stop and release the arm before the error goes up.
+            try:
+                await self.stop()
+            except Exception:  # noqa: BLE001 - the start failure is the error to report
+                pass
+            raise
         return self
 
     async def __aexit__(self, *exc: object) -> None:
