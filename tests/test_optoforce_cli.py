@@ -77,7 +77,11 @@ def test_spy_logs_every_byte_in_hex(emu, capsys):
     assert main(["sensor", "stream", "--port", emu.port, "--count", "2", "--spy"]) == 0
     err = capsys.readouterr().err
     assert "TX aa 00 32 03 0a 04 00 00 ed" in err  # the documented 100 Hz / 15 Hz config
-    assert "TX ab 00 12 08 00 c5" in err and "RX aa 00 50 01 00 00 fb" in err
+    assert "TX ab 00 12 08 00 c5" in err
+    # Reads do not align with frames: the acknowledge may share a read with data bytes or be
+    # split across reads, so look for it in everything received, in order.
+    rx = " ".join(line.split("RX", 1)[1].strip() for line in err.splitlines() if "RX " in line)
+    assert "aa 00 50 01 00 00 fb" in rx
 
 
 def test_subprocess_stream_from_the_simulator_url():
