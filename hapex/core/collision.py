@@ -181,6 +181,20 @@ class CollisionScene:
             obj.setTransform(tf)
         return obj
 
+    def _pieces(self, cap: CapsuleLike, whole: fcl.CollisionObject) -> list[fcl.CollisionObject]:
+        a = np.asarray(cap.a_m, dtype=float)
+        b = np.asarray(cap.b_m, dtype=float)
+        length = float(np.linalg.norm(b - a))
+        step = self.grid.cell_size_m if self.grid is not None else length
+        n = max(1, math.ceil(length / step - 1e-9))
+        if n == 1:
+            return [whole]
+        out = []
+        for k in range(n):
+            pa, pb = a + (b - a) * (k / n), a + (b - a) * ((k + 1) / n)
+            out.append(self._capsule_object(_Piece(f"{cap.name}#{k}", pa, pb, cap.radius_m)))
+        return out
+
     def _near_obstacle_cell(self, cap: CapsuleLike) -> bool:
         """Cheap pre-filter: is any obstacle cell within the capsule's bounding box?"""
         g = self.grid
@@ -232,15 +246,24 @@ class CollisionScene:
         found: list[Index] = []
         body_hits: list[bool] = []
 
-        # The manager reports broad-phase (AABB) pairs; the narrow phase is ours.
+        # The manager reports broad-phase (AABB) pairs; the narrow phase is ours. Each pair
+        # holds the capsule and one cell box; the cell is the object that is not the capsule
+        # (python-fcl hands over new wrappers, so compare translations). Cells open to this
+        # capsule, or already found, skip the narrow phase.
+        skip: set[Index] = set()
+        cap_t: list[float] = [0.0, 0.0, 0.0]
+
         def on_cell(o1: fcl.CollisionObject, o2: fcl.CollisionObject, _d: object) -> bool:
+            t = o1.getTranslation()
+            if t[0] == cap_t[0] and t[1] == cap_t[1] and t[2] == cap_t[2]:
+                t = o2.getTranslation()
+            idx = self._cell_of(t)
+            if idx is None or idx in skip:
+                return False
             if fcl.collide(o1, o2, self._request, fcl.CollisionResult()) == 0:
                 return False
-            for o in (o1, o2):
-                t = o.getTranslation()
-                idx = self._cell_of(t)
-                if idx is not None and np.allclose(t, self.grid.center_m(idx), atol=1e-9):  # type: ignore[union-attr]
-                    found.append(idx)
+            found.append(idx)
+            skip.add(idx)
             return False
 
         def on_body(o1: fcl.CollisionObject, o2: fcl.CollisionObject, _d: object) -> bool:
@@ -265,18 +288,35 @@ class CollisionScene:
             obj = self._capsule_object(cap)
             if near_cells:
                 found.clear()
-                self._cells_manager.collide(obj, fcl.CollisionData(request=self._request), on_cell)
-                is_stick = _part_name(cap) in self._stick_parts
-                for idx in found:
-                    if is_stick and idx in open_cells:
-                        continue
-                    hits.append(Hit(cap.name, idx))
+                skip.clear()
+                if _part_name(cap) in self._stick_parts:
+                    skip.update(open_cells)
+                # A long capsule's bounding box spans many cells it does not touch, and every
+                # one is a broad-phase pair to narrow down; pieces about a cell long, with the
+                # same radius, cover exactly the same volume with far fewer pairs.
+                for piece in self._pieces(cap, obj):
+                    t = piece.getTranslation()
+                    cap_t[0], cap_t[1], cap_t[2] = float(t[0]), float(t[1]), float(t[2])
+                    self._cells_manager.collide(
+                        piece, fcl.CollisionData(request=self._request), on_cell
+                    )
+                hits.extend(Hit(cap.name, idx) for idx in found)
             if near_body:
                 body_hits.clear()
                 self._body_manager.collide(obj, fcl.CollisionData(request=self._request), on_body)
                 if body_hits:
                     hits.append(Hit(cap.name, BODY))
         return CollisionReport(tuple(hits))
+
+
+@dataclass(frozen=True)
+class _Piece:
+    """A length of a capsule (same radius), for the broad phase."""
+
+    name: str
+    a_m: np.ndarray
+    b_m: np.ndarray
+    radius_m: float
 
 
 def _part_name(cap: CapsuleLike) -> str:
