@@ -568,5 +568,5 @@ class Explorer:
         self.result.wall_time_s = time.perf_counter() - w0
         self.result.tool_path_m = self.rig.executor.tool_path_m
         self.status.phase = "done"
-        self._notify("done")
+        self._notify("done" if self.final else "pass done")
         return self.result

@@ -114,6 +114,8 @@ async def explore_passes(
     explorer.finalize_unreached()
     for idx in list(cells.cells(CellState.UNKNOWN)):
         explorer.classify(idx, CellState.BLOCKED, Reason.NO_SAFE_APPROACH)
+    explorer.status.phase = "done"
+    explorer._notify("done")
     merged = merge_results(cells, results)
     merged.tool_path_m = rig.executor.tool_path_m
     return merged

@@ -107,7 +107,7 @@ class LiveView:
             if cell in self._said_deferred:
                 return
             self._said_deferred.add(cell)
-        if "contact" in ev or "deferred" in ev or ev == "done":
+        if "contact" in ev or "deferred" in ev or ev in ("done", "pass done"):
             print(
                 f"[{done}/{total}] t={st.sim_time_s:.1f}s {ev}", file=self.plain_stream, flush=True
             )
