@@ -70,27 +70,12 @@ def open_rig(
 
 @asynccontextmanager
 async def running(rig: Rig) -> AsyncIterator[Rig]:
-    """``async with rig`` that also cleans up when starting fails part-way.
-
-    ``Rig.start`` takes control of the arm before it opens the sensor; when a later step fails
-    (the sensor's port missing, the arm refusing control), the arm must still be stopped and
-    released (zero, erase, release control, close the API) before the error is reported.
-    On real hardware, once the sensor is open, its calibration file is looked up by serial.
-    """
-    try:
-        await rig.start()
-    except BaseException:
-        try:
-            await rig.stop()
-        except Exception:  # noqa: BLE001 - the start failure is the error to report
-            pass
-        raise
-    try:
+    """``async with rig`` (which stops and releases the arm when starting fails part-way),
+    and on real hardware, once the sensor is open, its calibration file looked up by serial."""
+    async with rig:
         if rig.sim is None:  # real sensor: say which compensation is in use
             from hapex.runtime.hardware import use_serial_calibration
             from hapex.runtime.safety import say_stderr
 
             say_stderr(f"hapex: {use_serial_calibration(rig)}")
         yield rig
-    finally:
-        await rig.stop()
