@@ -126,6 +126,8 @@ class CollisionScene:
                 fcl.Box(side, side, side), fcl.Transform(c)
             )
         self._blocked: set[Index] = set(self._cell_objects)
+        # The same set as a (W, H, D) mask, for the bounding-box pre-filter.
+        self._mask = np.ones(grid.shape if grid is not None else (0, 0, 0), dtype=bool)
         self._cells_manager = fcl.DynamicAABBTreeCollisionManager()
         self._cells_manager.registerObjects(list(self._cell_objects.values()))
         self._cells_manager.setup()
@@ -141,6 +143,7 @@ class CollisionScene:
         """The cell is known free: remove its obstacle box."""
         if index in self._blocked:
             self._blocked.remove(index)
+            self._mask[index] = False
             self._cells_manager.unregisterObject(self._cell_objects[index])
             self._cells_manager.update()
 
@@ -148,6 +151,7 @@ class CollisionScene:
         """The cell is not known free (again): add its obstacle box."""
         if index not in self._blocked:
             self._blocked.add(index)
+            self._mask[index] = True
             self._cells_manager.registerObject(self._cell_objects[index])
             self._cells_manager.update()
 
@@ -195,32 +199,20 @@ class CollisionScene:
             out.append(self._capsule_object(_Piece(f"{cap.name}#{k}", pa, pb, cap.radius_m)))
         return out
 
-    def _near_obstacle_cell(self, cap: CapsuleLike) -> bool:
-        """Cheap pre-filter: is any obstacle cell within the capsule's bounding box?"""
+    def _near_obstacle_cell(self, box: tuple[float, ...]) -> bool:
+        """Cheap pre-filter: is any obstacle cell within the bounding box
+        ``(lo_x, lo_y, lo_z, hi_x, hi_y, hi_z)``?"""
         g = self.grid
         assert g is not None
-        r = float(cap.radius_m)
         s = g.cell_size_m
         ox, oy, oz = g.origin_m
-        a, b = cap.a_m, cap.b_m
-        lo_x, hi_x = min(a[0], b[0]) - r, max(a[0], b[0]) + r
-        lo_y, hi_y = min(a[1], b[1]) - r, max(a[1], b[1]) + r
-        lo_z, hi_z = min(a[2], b[2]) - r, max(a[2], b[2]) + r
         sw, sh, sd = g.shape
-        d0, d1 = max(0, int((lo_x - ox) // s)), min(sd - 1, int((hi_x - ox) // s))
-        w0, w1 = max(0, int((lo_y - oy) // s)), min(sw - 1, int((hi_y - oy) // s))
-        h0, h1 = max(0, int((lo_z - oz) // s)), min(sh - 1, int((hi_z - oz) // s))
+        d0, d1 = max(0, int((box[0] - ox) // s)), min(sd - 1, int((box[3] - ox) // s))
+        w0, w1 = max(0, int((box[1] - oy) // s)), min(sw - 1, int((box[4] - oy) // s))
+        h0, h1 = max(0, int((box[2] - oz) // s)), min(sh - 1, int((box[5] - oz) // s))
         if d0 > d1 or w0 > w1 or h0 > h1:
             return False
-        blocked = self._blocked
-        if (w1 - w0 + 1) * (h1 - h0 + 1) * (d1 - d0 + 1) > len(blocked):
-            return any(w0 <= w <= w1 and h0 <= h <= h1 and d0 <= d <= d1 for (w, h, d) in blocked)
-        return any(
-            (w, h, d) in blocked
-            for d in range(d0, d1 + 1)
-            for h in range(h0, h1 + 1)
-            for w in range(w0, w1 + 1)
-        )
+        return bool(self._mask[w0 : w1 + 1, h0 : h1 + 1, d0 : d1 + 1].any())
 
     def _cell_of(self, translation: np.ndarray) -> Index | None:
         if self.grid is None:
@@ -274,15 +266,19 @@ class CollisionScene:
 
         blo, bhi = self._body_lo, self._body_hi
         for cap in capsules:
-            near_cells = bool(self._cell_objects) and self._near_obstacle_cell(cap)
-            near_body = False
-            if cap.name not in self._body_exempt:
-                r = float(cap.radius_m)
-                a, b = cap.a_m, cap.b_m
-                near_body = all(
-                    min(a[i], b[i]) - r <= bhi[i] and max(a[i], b[i]) + r >= blo[i]
-                    for i in range(3)
-                )
+            r = float(cap.radius_m)
+            ax, ay, az = (float(v) for v in cap.a_m)
+            bx, by, bz = (float(v) for v in cap.b_m)
+            box = (
+                min(ax, bx) - r, min(ay, by) - r, min(az, bz) - r,
+                max(ax, bx) + r, max(ay, by) + r, max(az, bz) + r,
+            )  # fmt: skip
+            near_cells = bool(self._cell_objects) and self._near_obstacle_cell(box)
+            near_body = cap.name not in self._body_exempt and (
+                box[0] <= bhi[0] and box[3] >= blo[0]
+                and box[1] <= bhi[1] and box[4] >= blo[1]
+                and box[2] <= bhi[2] and box[5] >= blo[2]
+            )  # fmt: skip
             if not (near_cells or near_body):
                 continue
             obj = self._capsule_object(cap)
