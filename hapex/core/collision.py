@@ -164,7 +164,7 @@ class CollisionScene:
             self.set_obstacle(idx)
 
     # -- queries --------------------------------------------------------------------------
-    def _capsule_object(self, cap: CapsuleLike) -> fcl.CollisionObject:
+    def _capsule_object(self, cap: CapsuleLike | _Piece) -> fcl.CollisionObject:
         a = np.asarray(cap.a_m, dtype=float)
         b = np.asarray(cap.b_m, dtype=float)
         axis = b - a
@@ -313,6 +313,7 @@ class _Piece:
     a_m: np.ndarray
     b_m: np.ndarray
     radius_m: float
+    part: Enum | None = None
 
 
 def _part_name(cap: CapsuleLike) -> str:
