@@ -104,24 +104,21 @@ class ToolConfig:
     pitch_deg: float = 15.0
     yaw_deg: float = 30.0
     roll_deg: float = 0.0
-    # A second exploring orientation, for a second pass over what the first could not reach:
-    # the stick trails behind its tip, so obstacles and unreachable cells shadow the cells
-    # behind them; from another direction the shadows fall elsewhere.
-    second_pass: bool = True
-    second_pitch_deg: float = 15.0
-    second_yaw_deg: float = -30.0
-    second_roll_deg: float = 0.0
+    # Further exploring orientations, one pass each after the first, over what the passes
+    # before could not reach: the stick trails behind its tip, so obstacles and unreachable
+    # cells shadow the cells behind them; from another direction the shadows fall elsewhere.
+    # Each entry is (pitch_deg, yaw_deg, roll_deg), as the fields above.
+    extra_orientations_deg: tuple[tuple[float, float, float], ...] = (
+        (15.0, -30.0, 0.0),
+        (0.0, 30.0, 0.0),
+    )
 
-    def second_orientation(self) -> ToolConfig:
-        """This tool held at the second exploring orientation."""
+    def at_orientation(self, pitch_deg: float, yaw_deg: float, roll_deg: float) -> ToolConfig:
+        """This tool held at another exploring orientation (no further passes of its own)."""
         from dataclasses import replace
 
         return replace(
-            self,
-            pitch_deg=self.second_pitch_deg,
-            yaw_deg=self.second_yaw_deg,
-            roll_deg=self.second_roll_deg,
-            second_pass=False,
+            self, pitch_deg=pitch_deg, yaw_deg=yaw_deg, roll_deg=roll_deg, extra_orientations_deg=()
         )
 
     def __post_init__(self) -> None:
@@ -283,6 +280,11 @@ def _build(cls: type[T], data: dict[str, Any], where: str) -> T:
         try:
             if isinstance(default, Enum):
                 value = type(default)(value)
+            elif isinstance(default, tuple) and key.endswith("orientations_deg"):
+                # A list of [pitch, yaw, roll] triples, any number of them.
+                value = tuple(tuple(float(x) for x in v) for v in value)
+                if any(len(v) != 3 for v in value):
+                    raise ValueError("expected a list of [pitch_deg, yaw_deg, roll_deg]")
             elif isinstance(default, tuple):
                 value = tuple(value)
                 if len(value) != len(default):

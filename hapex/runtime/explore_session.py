@@ -96,7 +96,7 @@ def dry_run_plan(
 
 
 def _second_seed(model: ArmModel, grid: GridSpec, q_ready: np.ndarray) -> np.ndarray | None:
-    """A configuration on a good IK branch for the second orientation: the grid's centre
+    """A configuration on a good IK branch for a further orientation: the grid's centre
     solved from the ready pose."""
     w, h, d = grid.shape
     ik = model.ik_tip(np.asarray(grid.center_m((w // 2, h // 2, d // 2))), q_ready)
@@ -114,13 +114,14 @@ def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
     w0 = time.perf_counter()
     reach = compute_reach(model, grid, np.asarray(profile.ready_rad))
     passes = [Pass(model, reach)]
-    if profile.tool.second_pass:
+    for pitch_deg, yaw_deg, roll_deg in profile.tool.extra_orientations_deg:
         from dataclasses import replace as _replace
 
-        model_b = ArmModel.from_profile(_replace(profile, tool=profile.tool.second_orientation()))
-        seed_q = _second_seed(model_b, grid, np.asarray(profile.ready_rad))
+        tool = profile.tool.at_orientation(pitch_deg, yaw_deg, roll_deg)
+        model_k = ArmModel.from_profile(_replace(profile, tool=tool))
+        seed_q = _second_seed(model_k, grid, np.asarray(profile.ready_rad))
         if seed_q is not None:
-            passes.append(Pass(model_b, compute_reach(model_b, grid, seed_q)))
+            passes.append(Pass(model_k, compute_reach(model_k, grid, seed_q)))
     base_summary: dict[str, Any] = {
         "grid": list(grid.shape),
         "cell_size_m": grid.cell_size_m,

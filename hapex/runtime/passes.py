@@ -1,10 +1,10 @@
 """Exploration in passes, one per exploring orientation of the tool.
 
 The stick trails behind its tip, so every occupied or unreachable cell shadows the cells behind
-it: their probe would drag the stick through space not known free. A second pass with the tool
-turned another way (``[tool] second_pass`` in the profile) leaves the grid after the first,
-turns the tool in free space in front of the grid, re-enters and explores what the first pass
-could not. Only after the last pass does a cell get its final not-reached state: out of reach
+it: their probe would drag the stick through space not known free. Each further pass, with the
+tool turned another way (``[tool] extra_orientations_deg`` in the profile), leaves the grid,
+turns the tool in free space in front of it, re-enters and explores what the passes before could
+not. Only after the last pass does a cell get its final not-reached state: out of reach
 (no orientation reaches it) or blocked (no safe approach from any orientation).
 """
 
