@@ -282,7 +282,6 @@ class Explorer:
         """Probe ``target`` from the free point ``launch_m`` (cell ``launch``, or outside)."""
         self.status.phase = "probe"
         self.status.target = target
-        self.result_probe_started = True
         chk = self._precheck(self.center(target), frozenset({target}))
         if not chk.ok:
             self._defer(target, chk.detail)
