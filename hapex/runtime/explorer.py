@@ -288,6 +288,7 @@ class Explorer:
             return
         chain: list[Index] = [target]
         passed: list[Index] = []
+        decided: dict[Index, Planner] = {}
         prev_cell = launch
 
         def extend(_cur_m: np.ndarray) -> Extension | None:
@@ -317,6 +318,7 @@ class Explorer:
             if not hyp_check.ok:
                 return None
             chain.append(nxt.target)
+            decided[cur] = hyp_planner
             self.status.target = nxt.target
             return Extension(self.center(nxt.target), frozenset({cur, nxt.target}))
 
@@ -327,8 +329,13 @@ class Explorer:
             self.result.moves += 1
             self.status.probes += 1
             self.current = cell
-            # Step the real planner too (its state follows every decision); the blended move
-            # already carries out its answer, which the hypothetical query predicted.
+            # The planner copy that answered "if this cell is free" made exactly the decision
+            # the real planner would make now (same map, same state): it becomes the planner,
+            # so the planner's state follows every decision without asking twice.
+            hyp = decided.pop(cell, None)
+            if hyp is not None:
+                self.planner = hyp
+                return
             real = self.planner.next_step(self.map, cell, self.available())
             if chain and (real is None or real.target != chain[0]):
                 self.result.refusals.append(
