@@ -56,7 +56,7 @@ class ArmOrientationMover:
         arm: Arm,
         clock: Clock,
         threaded_pacing: bool,
-        speed_fraction: float = 0.25,
+        speed_fraction: float = 0.5,
     ) -> None:
         self.model = model
         self.rig = Rig(

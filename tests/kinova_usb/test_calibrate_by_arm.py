@@ -21,6 +21,12 @@ def usb_profile_with_emulator(tmp_path: Path) -> Path:
 
 def test_the_arm_turns_the_tool_through_the_calibration_orientations(fake_sdk, tmp_path, capsys):
     profile = usb_profile_with_emulator(tmp_path)
+    # The arm stands near its ready pose (as an operator would leave it), so the test times the
+    # calibration turns, not a long move from the factory home pose.
+    from hapex.config import load_profile
+
+    ready = list(load_profile(str(profile)).arm.ready_deg)
+    fake_sdk.set_positions_deg([v + 3.0 for v in ready])
     code = main(
         [
             "calibrate-sensor",
