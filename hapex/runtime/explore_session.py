@@ -35,7 +35,7 @@ from hapex.runtime.safety import (
     force_stop,
     say_stderr,
 )
-from hapex.runtime.session import running
+from hapex.runtime.session import running, with_arm_override
 from hapex.ui.live import LiveView
 
 
@@ -53,20 +53,6 @@ class ExploreRequest:
     arm: str = ""
     yes: bool = False
     blend: bool = True
-
-
-def _effective_profile(req: ExploreRequest) -> Profile:
-    from dataclasses import replace
-
-    p = req.profile
-    if req.arm:
-        try:
-            drv = ArmDriver(req.arm)
-        except ValueError:
-            names = ", ".join(d.value for d in ArmDriver)
-            raise UserError(f"unknown arm driver {req.arm!r} (available: {names})") from None
-        p = replace(p, drivers=replace(p.drivers, arm=drv))
-    return p
 
 
 def dry_run_plan(
@@ -104,7 +90,7 @@ def _second_seed(model: ArmModel, grid: GridSpec, q_ready: np.ndarray) -> np.nda
 
 
 def run_explore(req: ExploreRequest, console: Console) -> dict[str, Any]:
-    profile = _effective_profile(req)
+    profile = with_arm_override(req.profile, req.arm)
     grid = profile.grid.spec(req.shape)
     if profile.drivers.arm is not ArmDriver.MOCK and req.fast:
         raise UserError("--fast runs on simulated time and needs the simulated arm (mock)")
