@@ -32,6 +32,7 @@ from hapex.runtime.orientation import (
     SimArmOrientationSource,
     StickLoadModel,
 )
+from tests.calibration_factory import calibration
 
 HEAVY_STICK_KG = 0.3  # 2.94 N: enough to trip the 2 N lateral threshold uncompensated
 
@@ -110,23 +111,14 @@ def test_confused_sensor_detection_and_instruction():
 
 
 def make_cal(**kw) -> Calibration:
-    base = dict(
-        sensor_serial="ISE0A129",
-        offset_sensor_n=(0.1, 0.2, 2.0),
-        weight_base_n=(0.0, 0.0, -2.94),
-        noise_std_n=(0.05, 0.05, 0.05),
-        noise_peak_n=(0.2, 0.2, 0.2),
-        residual_rms_n=0.01,
-        lateral_threshold_n=2.0,
-        axial_threshold_n=4.0,
-        lateral_margin_ratio=5.0,
-        axial_margin_ratio=10.0,
-        orientations=6,
-        sensitivity_model="OMD-20-SE-40N",
-        created_utc="2026-01-01T00:00:00Z",
+    return calibration(
+        **{
+            "weight_base_n": (0.0, 0.0, -2.94),
+            "sensitivity_model": "OMD-20-SE-40N",
+            "created_utc": "2026-01-01T00:00:00Z",
+            **kw,
+        }
     )
-    base.update(kw)
-    return Calibration(**base)
 
 
 def test_calibration_toml_roundtrip_and_corrupt_files(tmp_path):

@@ -16,12 +16,12 @@ from drivers.kinova.pacer import ZERO
 from drivers.optoforce.sensor import ForceSample
 from drivers.optoforce.status import ERRORS, OVERLOADS, Fault, encode_status
 from hapex.config import ContactConfig
-from hapex.core.calibration import Calibration
 from hapex.core.control import StopReason
 from hapex.errors import ConfigError
 from hapex.runtime.contact import ContactMonitor
 from hapex.runtime.motion import MoveKind
 from hapex.runtime.stop import StopLatch
+from tests.calibration_factory import calibration
 
 ERROR_BITS = [f for f in Fault if f.value and f in ERRORS]
 OVERLOAD_BITS = [f for f in Fault if f.value and f in OVERLOADS]
@@ -86,22 +86,7 @@ def test_a_non_finite_reading_is_a_sensor_fault_not_no_contact(force) -> None:
     assert mon.last_sample_t_s is None
 
 
-def _cal(**kw) -> Calibration:
-    base = dict(
-        sensor_serial="ISE0A129",
-        offset_sensor_n=(0.1, 0.2, 2.0),
-        weight_base_n=(0.0, 0.0, -0.49),
-        noise_std_n=(0.05, 0.05, 0.05),
-        noise_peak_n=(0.2, 0.2, 0.2),
-        residual_rms_n=0.01,
-        lateral_threshold_n=2.0,
-        axial_threshold_n=4.0,
-        lateral_margin_ratio=5.0,
-        axial_margin_ratio=10.0,
-        orientations=6,
-    )
-    base.update(kw)
-    return Calibration(**base)  # type: ignore[arg-type]
+_cal = calibration
 
 
 def test_a_calibration_that_compensates_to_nan_stops_on_a_50_n_push() -> None:

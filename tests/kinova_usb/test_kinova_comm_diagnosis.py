@@ -7,12 +7,11 @@ library, no file at all. The diagnosis opens them through the real dynamic loade
 
 import os
 import subprocess
-import sys
-import textwrap
 from pathlib import Path
 
 import pytest
 from fake_kinova_sdk.build import COMM_LAYER, build_comm_layer, build_fake_sdk, gcc
+from fresh_interpreter import run_python
 
 from drivers.kinova.comm_diagnosis import CommCause, diagnose_comm_layer
 from drivers.kinova.elf_info import comm_layer_names_in, elf_arch, host_arch
@@ -190,26 +189,6 @@ def test_elf_arch_of_this_process_and_of_non_elf(tmp_path):
 
 
 # -- through the SDK binding -------------------------------------------------------------------
-def run_python(code: str, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
-    """A fresh interpreter: LD_LIBRARY_PATH only counts at process start."""
-    prelude = (
-        f"import sys; sys.path.insert(0, {str(HERE)!r}); import standins; standins.install()\n"
-    )
-    clean = {
-        k: v
-        for k, v in os.environ.items()
-        if not k.startswith("FAKE_KINOVA") and k not in ("HAPEX_KINOVA_SDK_DIR", "LD_LIBRARY_PATH")
-    }
-    return subprocess.run(
-        [sys.executable, "-c", prelude + textwrap.dedent(code)],
-        env={**clean, **env},
-        capture_output=True,
-        text=True,
-        cwd=PROJECT,
-        timeout=60,
-    )
-
-
 def test_init_api_2002_with_a_comm_layer_missing_libusb(tmp_path):
     sdk = tmp_path / "sdk"
     build_fake_sdk(sdk, comm_links=[str(absent_libusb(tmp_path))])

@@ -1,13 +1,10 @@
 """Loading the command layer, and the errors that name what is missing."""
 
-import os
-import subprocess
-import sys
-import textwrap
 from pathlib import Path
 
 import pytest
 from fake_kinova_sdk.build import COMM_LAYER, build_fake_sdk, gcc
+from fresh_interpreter import run_python
 
 from drivers.errors import DeviceNotFound
 from drivers.kinova.sdk_errors import (
@@ -23,26 +20,6 @@ from drivers.kinova.sdk_loader import LIBRARY_NAMES, load_sdk
 
 HERE = Path(__file__).resolve().parent
 PROJECT = HERE.parents[1]
-
-
-def run_python(code: str, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
-    """Run ``code`` in a fresh interpreter: LD_LIBRARY_PATH only counts at process start."""
-    prelude = (
-        f"import sys; sys.path.insert(0, {str(HERE)!r}); import standins; standins.install()\n"
-    )
-    clean = {
-        k: v
-        for k, v in os.environ.items()
-        if not k.startswith("FAKE_KINOVA") and k not in ("HAPEX_KINOVA_SDK_DIR", "LD_LIBRARY_PATH")
-    }
-    return subprocess.run(
-        [sys.executable, "-c", prelude + textwrap.dedent(code)],
-        env={**clean, **env},
-        capture_output=True,
-        text=True,
-        cwd=PROJECT,
-        timeout=60,
-    )
 
 
 def test_missing_library_in_sdk_dir_names_the_dir_and_the_variable(tmp_path, monkeypatch):

@@ -101,20 +101,14 @@ def test_daq_settings_the_daq_does_not_have_are_one_line_exit_2_before_any_devic
 
 
 def _calibration_text(weight: str = "[0.0, 0.0, -0.49]") -> str:
-    from hapex.core.calibration import Calibration
+    from tests.calibration_factory import calibration
 
-    cal = Calibration(
-        sensor_serial="ISE0A129",
+    cal = calibration(
         offset_sensor_n=(0.1, -0.2, 0.3),
-        weight_base_n=(0.0, 0.0, -0.49),
         noise_std_n=(0.02, 0.02, 0.03),
         noise_peak_n=(0.1, 0.1, 0.1),
         residual_rms_n=0.05,
-        lateral_threshold_n=2.0,
-        axial_threshold_n=4.0,
         lateral_margin_ratio=10.0,
-        axial_margin_ratio=10.0,
-        orientations=6,
     )
     return "\n".join(
         f"weight_base_n = {weight}" if ln.startswith("weight_base_n") else ln

@@ -173,8 +173,8 @@ def test_a_sensor_missing_after_the_arm_started_still_releases_the_arm(
 def test_the_sensor_calibration_is_found_by_its_serial_number(
     fake_sdk, usb_profile, tmp_path, capfd, monkeypatch, no_terminal
 ):
-    from hapex.core.calibration import Calibration
     from hapex.runtime.calibration_store import save_calibration
+    from tests.calibration_factory import calibration
 
     monkeypatch.setenv("HAPEX_DATA_DIR", str(tmp_path))  # the user's data folder
     directory = tmp_path / "calibration"
@@ -184,18 +184,13 @@ def test_the_sensor_calibration_is_found_by_its_serial_number(
     err = " ".join(capfd.readouterr().err.split())
     assert f"hapex: force sensor ISE0A129: no calibration file {directory}/ISE0A129.toml" in err
 
-    cal = Calibration(
-        sensor_serial="ISE0A129",
+    cal = calibration(
         offset_sensor_n=(0.1, -0.2, 0.3),
         weight_base_n=(0.0, 0.0, -0.5),
         noise_std_n=(0.02, 0.02, 0.03),
         noise_peak_n=(0.1, 0.1, 0.1),
         residual_rms_n=0.05,
-        lateral_threshold_n=2.0,
-        axial_threshold_n=4.0,
         lateral_margin_ratio=10.0,
-        axial_margin_ratio=10.0,
-        orientations=6,
     )
     save_calibration(cal, directory / "ISE0A129.toml")
     assert main(argv) == 0
