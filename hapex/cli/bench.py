@@ -28,7 +28,10 @@ from hapex.errors import UserError
 
 bench_app = typer.Typer(
     name="bench",
-    help="Benchmarks: coverage planners on the grid alone (and, later, the control loop).",
+    help=(
+        "Benchmarks: planners on the grid, the control loop, full-rig explores, the oracle,"
+        " the DAQ, faults, tactile requests, real time."
+    ),
     no_args_is_help=True,
 )
 
