@@ -79,3 +79,45 @@ def test_robot_body_and_exemptions():
     assert s.check([inside]).hits[0].obstacle == BODY
     base = Cap("base", P.ARM, (0.0, 0.0, -0.1), (0.0, 0.0, 0.1), 0.04)
     assert not s.check([base]).collides
+
+
+def test_the_distance_screen_spares_fcl_only_where_fcl_finds_nothing(monkeypatch):
+    """The arm's own capsules at random joint angles near home, against random sets of
+    obstacle cells with random cells open to the stick: the hits (and their order) with the
+    screen before fcl are those of fcl alone, near and in contact alike."""
+    import hapex.core.collision as collision
+    from hapex.config import load_profile
+    from hapex.core.kinematics import ArmModel
+
+    profile = load_profile("sim")
+    m = ArmModel.from_profile(profile)
+    rng = np.random.default_rng(7)
+    g = GridSpec.placed((6, 6, 3), 0.06, first_layer_x_m=0.5, bottom_z_m=0.05)
+    lo, hi = m.body_box()
+    cells = list(g.indices())
+    screened = {"cleared": 0, "hits": 0}
+    for trial in range(6):
+        sc = CollisionScene(
+            g, lo, hi, body_exempt=m.body_exempt_capsules(), cell_inset_m=0.001 * (trial % 2)
+        )
+        sc.sync_free([c for c in cells if rng.random() < (0.3, 0.7, 0.95)[trial % 3]])
+        for _ in range(60):
+            caps = m.collision_capsules(np.asarray(profile.home_rad) + rng.normal(0, 0.5, 6))
+            opens = {cells[int(i)] for i in rng.integers(0, len(cells), int(rng.integers(0, 3)))}
+            with_screen = sc.check_open(caps, opens).hits
+            real = collision.clear_of_cells
+            monkeypatch.setattr(collision, "clear_of_cells", lambda *a, **k: False)
+            plain = sc.check_open(caps, opens).hits
+            monkeypatch.setattr(collision, "clear_of_cells", real)
+            assert with_screen == plain
+            screened["hits"] += len(plain)
+            sticks = [c for c in caps if c.part.value == "stick"]
+            screened["cleared"] += sum(
+                real(
+                    np.asarray(c.a_m), np.asarray(c.b_m), c.radius_m,
+                    (0, 5, 0, 5, 0, 2), sc._mask, g, sc._cell_side_m, opens,
+                )  # fmt: skip
+                for c in sticks
+            )
+    # Both kinds were seen: configurations in contact and sticks the screen cleared.
+    assert screened["hits"] > 10 and screened["cleared"] > 10, screened

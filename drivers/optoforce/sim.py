@@ -292,35 +292,9 @@ class SimulatedSensor(ForceSensor):
         """Output sample ``k`` (element time ``t_elem``) as it reaches the host at ``t_s``: the
         frames the decoder makes of it (none when it is lost or damaged, more than one when
         it completes a frame held back)."""
-        counter = self.counter
         if not self._faults:
-            f, status = self._measured_fast(k, t_elem)
-            self.counter = (counter + 1) % 65536
-            self.frames_generated += 1
-            counts = self.report.to_counts(f)
-            # The frame's bytes through the decoder, or (nothing held back in it) the same
-            # counts and statistics without the bytes.
-            got = self.decoder.feed_data(counter, status, counts)
-            if got is not None:
-                r = self.report
-                return [
-                    ForceSample(
-                        t_s,
-                        counter,
-                        status,
-                        got[0] / r.fx.counts_per_n,
-                        got[1] / r.fy.counts_per_n,
-                        got[2] / r.fz.counts_per_n,
-                        got,
-                    )
-                ]
-            frame = encode_data_frame(counter, status, counts)
-            return [
-                ForceSample(t_s, out.counter, out.status, *self.report.to_newtons(c), c)
-                for out in self.decoder.feed(frame)
-                if isinstance(out, DataFrame)
-                for c in (out.forces_counts,)
-            ]
+            return sim_fast.output_fast(self, k, t_elem, t_s)
+        counter = self.counter
         f, status = self.measured_n(t_elem)
         self.counter = (self.counter + 1) % 65536
         self.frames_generated += 1

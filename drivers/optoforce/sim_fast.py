@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from drivers.optoforce import sim as _sim  # its constants, read at call time (it imports us)
+from drivers.optoforce.protocol import DataFrame, encode_data_frame
 from drivers.optoforce.sensor import ForceSample
 from drivers.optoforce.status import Fault, encode_status
 
@@ -31,6 +32,36 @@ if TYPE_CHECKING:
 
 # Output samples per block of the hot path (0.1 s at 1 kHz).
 _BLOCK_SAMPLES = 100
+
+# ForceSample's slots, set directly (the frozen dataclass's __init__ goes through
+# object.__setattr__ per field): the same object, equal field for field.
+_new = object.__new__
+_SLOTS = tuple(
+    getattr(ForceSample, f).__set__
+    for f in ("t_s", "counter", "status", "fx_n", "fy_n", "fz_n", "raw_counts")
+)
+
+
+def new_sample(
+    t_s: float,
+    counter: int,
+    status: int,
+    fx_n: float,
+    fy_n: float,
+    fz_n: float,
+    raw_counts: tuple[int, int, int] | None,
+) -> ForceSample:
+    """``ForceSample(t_s, counter, status, fx_n, fy_n, fz_n, raw_counts)``, built faster."""
+    s = _new(ForceSample)
+    a, b, c, d, e, f, g = _SLOTS
+    a(s, t_s)
+    b(s, counter)
+    c(s, status)
+    d(s, fx_n)
+    e(s, fy_n)
+    f(s, fz_n)
+    g(s, raw_counts)
+    return s
 
 
 @dataclass
@@ -97,12 +128,27 @@ def measured_fast(sensor: SimulatedSensor, k: int, t_elem: float) -> tuple[Vec3,
     j = k - b.k0
     if b.t_out[j] != t_elem:  # re-opened while the sample was due: not the block's time
         return sensor.measured_n(t_elem)
-    dt = 1.0 / _sim.INTERNAL_RATE_HZ
     a = sensor._alpha
     y = sensor._y
     t_s = b.t_out[j]
     off = sensor._false_offset_n
     source = sensor.force_source
+    if d == 1 and y is not None:  # one element sample per output sample (the 1 kHz rate)
+        true = source(t_s)
+        nz = b.noise[b.used]
+        b.used += 1
+        y0, y1, y2 = y
+        y0 += a * (true[0] + b.vib_x[j] + nz[0] + off[0] - y0)
+        y1 += a * (true[1] + b.vib_y[j] + nz[1] + off[1] - y1)
+        y2 += a * (true[2] + 0.0 + nz[2] + off[2] - y2)
+        y[0] = y0
+        y[1] = y1
+        y[2] = y2
+        r = sensor.report
+        if abs(y0) > r.fx.capacity_n or abs(y1) > r.fy.capacity_n or abs(y2) > r.fz.capacity_n:
+            return _overloaded((y0, y1, y2), r)
+        return (y0, y1, y2), sensor._status_clear
+    dt = 1.0 / _sim.INTERNAL_RATE_HZ
     for i in range(d - 1, -1, -1):
         e = j * d + (d - 1 - i)
         true = source(t_s - i * dt)
@@ -122,12 +168,40 @@ def measured_fast(sensor: SimulatedSensor, k: int, t_elem: float) -> tuple[Vec3,
     f = (y[0], y[1], y[2])
     r = sensor.report
     if abs(f[0]) > r.fx.capacity_n or abs(f[1]) > r.fy.capacity_n or abs(f[2]) > r.fz.capacity_n:
-        faults = Fault.NONE
-        for bit, o in zip(_sim._OVERLOAD_BITS, r.over_capacity(f)):
-            if o:
-                faults |= bit
-        return f, encode_status(faults)
+        return _overloaded(f, r)
     return f, sensor._status_clear
+
+
+def _overloaded(f: Vec3, r: Any) -> tuple[Vec3, int]:
+    faults = Fault.NONE
+    for bit, o in zip(_sim._OVERLOAD_BITS, r.over_capacity(f)):
+        if o:
+            faults |= bit
+    return f, encode_status(faults)
+
+
+def output_fast(sensor: SimulatedSensor, k: int, t_elem: float, t_s: float) -> list[ForceSample]:
+    """``sensor._output(k, t_elem, t_s)`` without faults: the frames the decoder makes of
+    output sample ``k``, through the bytes only when the decoder holds some back."""
+    counter = sensor.counter
+    f, status = measured_fast(sensor, k, t_elem)
+    sensor.counter = (counter + 1) % 65536
+    sensor.frames_generated += 1
+    r = sensor.report
+    cx, cy, cz = r.fx.counts_per_n, r.fy.counts_per_n, r.fz.counts_per_n
+    counts = (round(f[0] * cx), round(f[1] * cy), round(f[2] * cz))  # report.to_counts
+    # The frame's bytes through the decoder, or (nothing held back in it) the same counts and
+    # statistics without the bytes.
+    got = sensor.decoder.feed_data(counter, status, counts)
+    if got is not None:
+        return [new_sample(t_s, counter, status, got[0] / cx, got[1] / cy, got[2] / cz, got)]
+    frame = encode_data_frame(counter, status, counts)
+    return [
+        ForceSample(t_s, out.counter, out.status, *r.to_newtons(c), c)
+        for out in sensor.decoder.feed(frame)
+        if isinstance(out, DataFrame)
+        for c in (out.forces_counts,)
+    ]
 
 
 def push_stream(
@@ -170,27 +244,39 @@ def push_stream(
         st[2] = now
         wait()
 
+    # A clock that lets a directly called callback run its own next instant at once (the
+    # simulated clock's run_next_now): the next sample then follows without the heap, where
+    # the clock would have run it anyway.
+    run_next_now = getattr(sensor.clock, "run_next_now", None)
+
     def wake() -> None:
-        if not live[0]:
-            return
-        k = int(st[0])
-        st[0] = k + 1
-        if not sensor._open:
-            end(None)
-            return
-        t_s = sensor.clock.now_s()
-        try:
-            out = sensor._output(k, st[1], t_s)
-            for sample in out:
-                st[2] = t_s
-                on_sample(sample)
-        except Exception as e:  # noqa: BLE001 - it ends the stream, as in samples()
-            end(e)
-            return
-        if not out and t_s - st[2] >= sensor.stale_after_s - 1e-9:
-            end(sensor._stale())
-            return
-        wait()
+        while live[0]:
+            k = int(st[0])
+            st[0] = k + 1
+            if not sensor._open:
+                end(None)
+                return
+            t_s = sensor.clock.now_s()
+            try:
+                out = sensor._output(k, st[1], t_s)
+                for sample in out:
+                    st[2] = t_s
+                    on_sample(sample)
+            except Exception as e:  # noqa: BLE001 - it ends the stream, as in samples()
+                end(e)
+                return
+            if not out and t_s - st[2] >= sensor.stale_after_s - 1e-9:
+                end(sensor._stale())
+                return
+            if run_next_now is None or not live[0] or not sensor._open:
+                wait()
+                return
+            # wait(), unless the clock lets this call run the next sample itself
+            st[1] = sensor._t0_s + int(st[0]) * sensor.period_s
+            t_next = st[1] + sensor.latency_s
+            if not run_next_now(t_next):
+                call_at(t_next, wake)
+                return
 
     def cancel() -> None:
         live[0] = False

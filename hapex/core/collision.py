@@ -21,6 +21,7 @@ from typing import Any, Protocol
 import fcl
 import numpy as np
 
+from hapex.core.collision_screen import bounding_boxes, cell_ranges, clear_of_cells
 from hapex.core.grid import GridSpec, Index
 
 BODY = "robot_body"
@@ -120,6 +121,7 @@ class CollisionScene:
         self._body_manager.setup()
         self._cell_objects: dict[Index, fcl.CollisionObject] = {}
         side = grid.cell_size_m - 2.0 * cell_inset_m if grid is not None else 0.0
+        self._cell_side_m = side
         for idx in grid.indices() if grid is not None else ():
             c = np.asarray(grid.center_m(idx))  # type: ignore[union-attr]
             self._cell_objects[idx] = fcl.CollisionObject(
@@ -199,21 +201,6 @@ class CollisionScene:
             out.append(self._capsule_object(_Piece(f"{cap.name}#{k}", pa, pb, cap.radius_m)))
         return out
 
-    def _near_obstacle_cell(self, box: tuple[float, ...]) -> bool:
-        """Cheap pre-filter: is any obstacle cell within the bounding box
-        ``(lo_x, lo_y, lo_z, hi_x, hi_y, hi_z)``?"""
-        g = self.grid
-        assert g is not None
-        s = g.cell_size_m
-        ox, oy, oz = g.origin_m
-        sw, sh, sd = g.shape
-        d0, d1 = max(0, int((box[0] - ox) // s)), min(sd - 1, int((box[3] - ox) // s))
-        w0, w1 = max(0, int((box[1] - oy) // s)), min(sw - 1, int((box[4] - oy) // s))
-        h0, h1 = max(0, int((box[2] - oz) // s)), min(sh - 1, int((box[5] - oz) // s))
-        if d0 > d1 or w0 > w1 or h0 > h1:
-            return False
-        return bool(self._mask[w0 : w1 + 1, h0 : h1 + 1, d0 : d1 + 1].any())
-
     def _cell_of(self, translation: np.ndarray) -> Index | None:
         if self.grid is None:
             return None
@@ -264,28 +251,37 @@ class CollisionScene:
             body_hits.append(True)
             return True
 
-        blo, bhi = self._body_lo, self._body_hi
-        for cap in capsules:
-            r = float(cap.radius_m)
-            ax, ay, az = (float(v) for v in cap.a_m)
-            bx, by, bz = (float(v) for v in cap.b_m)
-            box = (
-                min(ax, bx) - r, min(ay, by) - r, min(az, bz) - r,
-                max(ax, bx) + r, max(ay, by) + r, max(az, bz) + r,
+        caps = list(capsules)
+        if not caps:
+            return CollisionReport(())
+        # Every capsule's bounding box at once; fcl only for capsules near an obstacle cell
+        # (and not cleared by the distance screen) or near the body.
+        a_all = np.array([c.a_m for c in caps], dtype=float)
+        b_all = np.array([c.b_m for c in caps], dtype=float)
+        r_all = np.array([float(c.radius_m) for c in caps])
+        lo, hi = bounding_boxes(a_all, b_all, r_all)
+        blo, bhi = np.asarray(self._body_lo), np.asarray(self._body_hi)
+        near_body_all = ((lo <= bhi) & (hi >= blo)).all(axis=1).tolist()
+        grid = self.grid
+        ranges = cell_ranges(lo, hi, grid) if grid is not None and self._cell_objects else None
+        for i, cap in enumerate(caps):
+            stick = _part_name(cap) in self._stick_parts
+            near_cells = (
+                ranges is not None
+                and ranges[i] is not None
+                and not clear_of_cells(
+                    a_all[i], b_all[i], float(r_all[i]), ranges[i], self._mask,
+                    grid, self._cell_side_m, open_cells if stick else (),  # type: ignore[arg-type]
+                )
             )  # fmt: skip
-            near_cells = bool(self._cell_objects) and self._near_obstacle_cell(box)
-            near_body = cap.name not in self._body_exempt and (
-                box[0] <= bhi[0] and box[3] >= blo[0]
-                and box[1] <= bhi[1] and box[4] >= blo[1]
-                and box[2] <= bhi[2] and box[5] >= blo[2]
-            )  # fmt: skip
+            near_body = near_body_all[i] and cap.name not in self._body_exempt
             if not (near_cells or near_body):
                 continue
             obj = self._capsule_object(cap)
             if near_cells:
                 found.clear()
                 skip.clear()
-                if _part_name(cap) in self._stick_parts:
+                if stick:
                     skip.update(open_cells)
                 # A long capsule's bounding box spans many cells it does not touch, and every
                 # one is a broad-phase pair to narrow down; pieces about a cell long, with the

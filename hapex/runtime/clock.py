@@ -120,8 +120,11 @@ class SimClock(Clock):
 
     def __init__(self, start_s: float = 0.0) -> None:
         self._now_s = start_s
+        self._loop: asyncio.AbstractEventLoop | None = None
         self._heap: list[tuple[float, int, asyncio.Future[None] | _Timer]] = []
         self._seq = itertools.count()
+        # Direct calls left before the driver yields to the loop (see _drive); 0 outside them.
+        self._direct_left = 0
 
     def now_s(self) -> float:
         return self._now_s
@@ -142,8 +145,27 @@ class SimClock(Clock):
             return
         heapq.heappush(self._heap, (t_s, next(self._seq), _Timer(fn)))
 
+    def run_next_now(self, t_s: float) -> bool:
+        """From a callback the driver calls directly (:meth:`call_at`'s lone callbacks): when
+        a callback scheduled now at ``t_s`` would be the very next thing the driver runs, and
+        run directly (nothing runnable, nothing else due at or before ``t_s``, direct calls
+        left), advance the clock to ``t_s`` and return True: the caller runs it itself, at the
+        same instant and in the same order, without the heap. False otherwise (then schedule
+        it with :meth:`call_at`)."""
+        if self._direct_left <= 0 or t_s <= self._now_s:
+            return False
+        heap = self._heap
+        if heap and heap[0][0] <= t_s:
+            return False
+        if getattr(self._loop, "_ready", True):
+            return False
+        self._direct_left -= 1
+        self._now_s = t_s
+        return True
+
     async def _drive(self, main_task: asyncio.Task[T]) -> None:
         loop = asyncio.get_running_loop()
+        self._loop = loop
         heap = self._heap
         while not main_task.done():
             # Let every runnable callback run before time moves on.
@@ -159,22 +181,31 @@ class SimClock(Clock):
                 continue
             # A lone callback with nothing else runnable: call it here, and the next one too
             # while that stays true (exactly what the loop would run, in the same order).
-            direct = 0
+            # A callback may go on to its own next instant itself (run_next_now) while that
+            # stays true: each such run counts as a direct call.
+            self._direct_left = _DIRECT_CALLS_MAX
+            ran = False
             while (
-                direct < _DIRECT_CALLS_MAX
+                self._direct_left > 0
                 and isinstance(heap[0][2], _Timer)
                 and not getattr(loop, "_ready", True)
                 and (len(heap) == 1 or _next_after(heap) > heap[0][0])
             ):
                 t_s, _, timer = heapq.heappop(heap)
                 self._now_s = max(self._now_s, t_s)
-                timer.fn()  # type: ignore[union-attr]
-                direct += 1
+                self._direct_left -= 1
+                ran = True
+                try:
+                    timer.fn()  # type: ignore[union-attr]
+                except BaseException:
+                    self._direct_left = 0
+                    raise
                 while heap and heap[0][2].cancelled():
                     heapq.heappop(heap)
                 if not heap:
                     break
-            if direct:
+            self._direct_left = 0
+            if ran:
                 continue
             t_s, _, item = heapq.heappop(heap)
             self._now_s = max(self._now_s, t_s)

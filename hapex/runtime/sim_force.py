@@ -54,12 +54,22 @@ class PoseTrack:
         self.period_s = mock.limits.cycle_period_s
         self._cycles: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
         self.version = 0
+        # The last pose and the joint angles it is of: at rest the same arrays serve again
+        # (they are never written to), without forward kinematics.
+        self._last: tuple[tuple[float, ...], tuple[np.ndarray, np.ndarray, np.ndarray]] | None
+        self._last = None
 
     def _pose(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        q = np.asarray(self.mock.true_positions_rad)
+        q_t = self.mock.true_positions_rad
+        last = self._last
+        if last is not None and last[0] == q_t and 0.0 not in q_t:  # (equal, and no +-0.0)
+            return last[1]
+        q = np.asarray(q_t)
         T_s = self.model.fk_sensor(q)
         tip = self.model.fk_tip(q)[:3, 3]
-        return T_s[:3, 3].copy(), tip.copy(), T_s[:3, :3].copy()
+        pose = (T_s[:3, 3].copy(), tip.copy(), T_s[:3, :3].copy())
+        self._last = (q_t, pose)
+        return pose
 
     def on_cycle(self, t_s: float) -> None:
         """Right after a firmware cycle at ``t_s``."""
@@ -177,9 +187,11 @@ def make_force_source(
     clearance = Clearance(world, radius)
     # The spring force of no contact plus the weight, as the full computation forms it.
     free_force = np.zeros(3) + weight
-    # The dome's reading of the weight alone per interval index, for one track version.
+    # The dome's reading of the weight alone per interval index, for one track version; and
+    # per rotation (the same rotation gives the same reading: at rest it repeats).
     free_cache: dict[int, tuple[float, float, float]] = {}
     free_version = [-1]
+    free_by_rotation: dict[bytes, tuple[float, float, float]] = {}
 
     # The last answer of contact_force and what it was asked: the stick at rest against a box
     # (a contact stop, before the retract) asks the same at every sample.
@@ -223,8 +235,15 @@ def make_force_source(
                     free_cache.clear()
                 out = free_cache.get(i)
                 if out is None:
-                    f = dome_force(track.cycles()[i][3], free_force)
-                    out = free_cache[i] = (float(f[0]), float(f[1]), float(f[2]))
+                    R = track.cycles()[i][3]
+                    key = R.tobytes()
+                    out = free_by_rotation.get(key)
+                    if out is None:
+                        if len(free_by_rotation) > 64:
+                            free_by_rotation.clear()
+                        f = dome_force(R, free_force)
+                        out = free_by_rotation[key] = (float(f[0]), float(f[1]), float(f[2]))
+                    free_cache[i] = out
                 return out
             p_s, tip, R_s = track.at_interval(t_s, i)
         elif track is not None:
