@@ -315,3 +315,16 @@ def test_the_monitor_without_hypot_below_the_threshold_judges_as_classify_force(
                 if event is not None:
                     assert (event.lateral_n, event.axial_n) == (lateral, axial)
                     assert mon.peaks_n[-1] == (lateral, axial)
+
+
+def test_the_clearance_bound_takes_the_contact_model_signed_distances_bit_for_bit():
+    from hapex.runtime.sim_force import _signed_distance_only
+    from hapex.sim.contact import _signed_distance
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        lo = rng.uniform(-0.5, 0.5, 3)
+        hi = lo + rng.uniform(0.0, 0.4, 3)
+        pts = rng.uniform(-1.0, 1.0, (65, 3))
+        plain = _signed_distance(pts, lo, hi)[0]
+        assert _signed_distance_only(pts, lo, hi).tobytes() == plain.tobytes()

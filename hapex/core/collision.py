@@ -261,7 +261,7 @@ class CollisionScene:
         r_all = np.array([float(c.radius_m) for c in caps])
         lo, hi = bounding_boxes(a_all, b_all, r_all)
         blo, bhi = np.asarray(self._body_lo), np.asarray(self._body_hi)
-        near_body_all = ((lo <= bhi) & (hi >= blo)).all(axis=1).tolist()
+        near_body_all: list[bool] = np.all((lo <= bhi) & (hi >= blo), axis=1).tolist()
         grid = self.grid
         ranges = cell_ranges(lo, hi, grid) if grid is not None and self._cell_objects else None
         for i, cap in enumerate(caps):

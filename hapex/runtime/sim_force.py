@@ -26,7 +26,6 @@ from hapex.core.kinematics import ArmModel
 from hapex.core.world import Box, World
 from hapex.sim.contact import (
     _SAMPLES,
-    _signed_distance,
     box_contact,
     dome_force,
     touched_point,
@@ -111,6 +110,17 @@ class PoseTrack:
         return s0 + f * (s1 - s0), p0 + f * (p1 - p0), R1
 
 
+def _signed_distance_only(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The signed distances of :func:`hapex.sim.contact._signed_distance` (the same
+    operations, so the same numbers), without the normals."""
+    center = (lo + hi) / 2.0
+    half = (hi - lo) / 2.0
+    d = np.abs(points - center) - half
+    outside = np.linalg.norm(np.maximum(d, 0.0), axis=1)
+    inside = np.minimum(d.max(axis=1), 0.0)
+    return outside + inside
+
+
 def _aabb_apart(lo: list[float], hi: list[float], box: Box, gap_m: float) -> bool:
     """Whether the region [lo, hi] grown by ``gap_m`` misses ``box``."""
     return any(hi[a] + gap_m < box.min_m[a] or lo[a] - gap_m > box.max_m[a] for a in range(3))
@@ -158,7 +168,7 @@ class Clearance:
                 reach = max(max(math.dist(a, a_ref), math.dist(b, b_ref)) for a, b in ends)
                 ref = cycles[-1]
                 ref_pts = ref[1] + _S * (ref[2] - ref[1])
-            sd, _n = _signed_distance(ref_pts, np.asarray(box.min_m), np.asarray(box.max_m))
+            sd = _signed_distance_only(ref_pts, np.asarray(box.min_m), np.asarray(box.max_m))
             if float(sd.min()) - reach > gap:
                 continue
             near.append(box)
