@@ -136,3 +136,37 @@ def test_every_direction_the_descents_use_enters_only_its_columns_next_cell(hard
     }
     for direction, cols in watch.columns.items():
         assert cols <= columns, (direction, cols)
+
+
+def test_the_tool_turns_in_place_where_a_single_joint_move_crosses_the_robot_body() -> None:
+    """From 30 degrees down, 30 left to 35 down, 60 right in front of the near face's middle
+    (6x6x4, nothing known): the one joint move to the reach table's pose in front of that cell
+    swept the stick through the robot's body (BENCHMARKS.md 6b); turned in steps with the tip
+    held, every joint move of the turn passes the whole-path check, and it ends at the new
+    direction with the tip where it was."""
+    import numpy as np
+
+    from hapex.core.approach import check_joint_path
+    from hapex.runtime.probe_turn import joint_legs, turn_poses
+
+    ps = passes()
+    g = grid(SHAPE)
+    rig, _clock = make_rig(grid_spec=g)
+    by_dir = {direction_deg(p.model): p for p in ps}
+    old, new = by_dir[(30.0, 30.0)], by_dir[(35.0, -60.0)]
+    mid = (2, 2, 0)  # the near face's middle
+    front = np.asarray(g.center_m(mid)) - np.array([g.cell_size_m, 0.0, 0.0])
+    q_old = old.model.ik_tip(front, old.reach.q_of(mid)).q
+    q_new = new.model.ik_tip(front, new.reach.q_of(mid)).q
+    assert not check_joint_path(new.model, rig.scene, q_old, q_new).ok
+    poses = turn_poses(old.model, front, q_old, new.model)
+    assert poses is not None
+    legs, why = joint_legs(new.model, rig.scene, q_old, poses)
+    assert legs, why
+    q = q_old
+    for leg in legs:
+        assert check_joint_path(new.model, rig.scene, q, leg).ok
+        q = leg
+    assert np.linalg.norm(new.model.fk_tip(q)[:3, 3] - front) < 1e-3
+    axis = new.model.fk_tip(q)[:3, 2]
+    assert float(axis @ new.model.exploring_rotation()[:, 2]) > np.cos(np.radians(1.0))

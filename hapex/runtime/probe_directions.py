@@ -36,6 +36,7 @@ from hapex.core.map import Classification, ExplorationMap
 from hapex.core.sweep import SweepCache
 from hapex.runtime.explorer import ExploreResult, Observer
 from hapex.runtime.passes import Pass, merge_results, use_orientation
+from hapex.runtime.probe_turn import turn_in_place
 from hapex.runtime.prober import ContactPoint, ProbeAnswer, Prober
 from hapex.runtime.rig import Rig
 
@@ -75,10 +76,20 @@ def reachable_depth_m(
     column's next one). ``inf`` when no level is usable."""
     levels = set(plan.levels(in_reach))
     top = plan.above_h - 1
-    # From above the grid when the column's top cell is known not free (Prober._from_above).
-    above = [plan.above_h] if top in levels and not cells.is_free(plan.cell(top)) else []
+    free = sorted(h for h in levels if cells.is_free(plan.cell(h)))
+    if free:
+        # The prober starts at the column's lowest known-free cell (Prober.start_levels), never
+        # from above then: counting the unknown cells above it as a way down from over the
+        # grid's top ranked a direction first that could not use it (the benchmark world's
+        # request under the overhang).
+        order = sorted((h for h in levels if h <= free[0]), reverse=True)
+    else:
+        # From above the grid when the column's top cell is not known free
+        # (Prober._from_above).
+        above = [plan.above_h] if top in levels else []
+        order = above + sorted(levels, reverse=True)
     lowest = float("inf")
-    for h in above + sorted(levels, reverse=True):
+    for h in order:
         if h < plan.above_h and _blocks(cells, plan.cell(h)):
             if lowest != float("inf"):
                 return lowest  # the terrain (or an obstacle) in the column
@@ -229,14 +240,14 @@ class DirectionalProber:
         if cur.current is not None and not await cur.leave_grid():
             cur.result.refusals.append("could not leave the grid to turn the tool")
             return False
-        # The tool turns in the free space in front of the middle of the grid's near face, at
-        # the current direction first (from home, a joint move to another direction's pose
-        # would sweep the stick through the grid's near cells).
+        # The tool turns in the free space in front of the middle of the grid's near face (from
+        # home, a joint move to another direction's pose would sweep the stick through the
+        # grid's near cells).
         await cur.get_ready()
-        mid = min(cur.entry_cells(), key=cur._from_center, default=None)
-        if mid is not None:
-            await cur._go_to_front(mid)
-        use_orientation(self.rig, self.passes[k].model)
+        # Turned in place, the tip held in front of the grid (probe_turn); failing that, the
+        # new direction's first move is a joint move, checked the whole way.
+        if not await turn_in_place(cur, self.passes[k].model):
+            use_orientation(self.rig, self.passes[k].model)
         self.probers[k].current = None
         self.current = k
         self.turns += 1

@@ -38,20 +38,28 @@ class DescentMixin(ProberBase):
         if front_cell not in self.in_reach or not await self._go_to_front(front_cell):
             return None
         lift = np.array([0.0, 0.0, self.grid.cell_size_m])
-        over = np.asarray(self.front_point(front_cell)) + lift
+        way = [np.asarray(self.front_point(front_cell))]  # the points reached, to go back by
+        over = way[0] + lift
         for p in (over, np.asarray(plan.point(plan.above_h))):
             chk = self._precheck(p, frozenset())
             if not chk.ok:
                 self.result.refusals.append(f"over the grid's top to {plan.column}: {chk.detail}")
+                await self._back_over_the_top(way)
                 return None
             self.status.phase = "over the grid's top"
             out = await self._line(p, self.transit_speed_mps, MoveKind.TRANSIT)
             self._check_abort(out)
             if not out.reached:
+                await self._back_over_the_top(way)
                 return None
+            way.append(p)
         self.lowest_m = float("inf")
         res = await self._descend(plan)
         assert res.reason is not None
+        if self.current is None:
+            # Still over the grid's top: back the way it came, to the front of the grid, where
+            # the next move (a turn of the tool, an entry) starts from.
+            await self._back_over_the_top(way)
         ans = ProbeAnswer(
             chosen.at_m, None, res.reason, res.detail, plan.column, res.tip_m, line_m=plan.line_m
         )
@@ -60,6 +68,22 @@ class DescentMixin(ProberBase):
         elif self.lowest_m != float("inf"):
             ans.lowest_m = self.lowest_m
         return ans
+
+    async def _back_over_the_top(self, way: list[np.ndarray]) -> None:
+        """From over the grid's top back along ``way`` (the points the tip came by, the front
+        of the grid first), each line checked; stops where one is refused."""
+        self.status.phase = "back over the grid's top"
+        for p in reversed(way):
+            if float(np.linalg.norm(self.rig.executor.tip_m() - p)) < 0.002:
+                continue
+            chk = self._precheck(p, frozenset())
+            if not chk.ok:
+                self.result.refusals.append(f"back over the grid's top: {chk.detail}")
+                return
+            out = await self._line(p, self.transit_speed_mps, MoveKind.TRANSIT)
+            self._check_abort(out)
+            if not out.reached:
+                return
 
     def _lookahead(self, plan: Descent, h: int) -> frozenset[Index]:
         """What the legs from level ``h`` down need, ``lookahead_levels`` of them, as far as
@@ -89,13 +113,31 @@ class DescentMixin(ProberBase):
             tip = self.rig.executor.tip_m()
             return float(np.linalg.norm(tip - np.asarray(plan.point(h)))) < 0.003
         cell = plan.cell(h)
-        if not await self._go_to_cell(cell):
-            return False
         p = np.asarray(plan.point(h))
         ex = self.rig.executor
-        if float(np.linalg.norm(ex.tip_m() - p)) < 0.002:
-            return True
-        if not self._precheck(p, frozenset()).ok:
+        # The sweeps the needs were planned with put the arm on the reach table's pose; the
+        # arm's own pose (the roll about the stick is free) may bring the stick nearer a cell
+        # boundary: a move to the line refused only by unknown cells explores them and is
+        # checked again (the benchmark world under the overhang: the stick at 30 degrees down
+        # grazed the unknown cell above, and the request went unanswered).
+        for _try in range(3):
+            if not await self._go_to_cell(cell):
+                return False
+            if float(np.linalg.norm(ex.tip_m() - p)) < 0.002:
+                return True
+            await self._reseat()
+            chk = self._precheck(p, frozenset())
+            if chk.ok:
+                break
+            unknown = frozenset(c for c in chk.blocking if self.map.is_unknown(c))
+            if not chk.blocking or unknown != chk.blocking or not unknown <= self.in_reach:
+                self.result.refusals.append(f"onto the line at {p[2]:.3f} m: {chk.detail}")
+                return False
+            await self.explore_needs(unknown, budget=self.start_budget)
+            if any(not self.map.is_free(c) for c in unknown):
+                self.result.refusals.append(f"onto the line at {p[2]:.3f} m: {chk.detail}")
+                return False
+        else:
             return False
         out = await self._line(p, self.transit_speed_mps, MoveKind.TRANSIT)
         self._check_abort(out)
