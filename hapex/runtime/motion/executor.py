@@ -26,7 +26,14 @@ from hapex.runtime.contact import ContactMonitor
 from hapex.runtime.motion import stops
 from hapex.runtime.motion.collector import paused_while_moving
 from hapex.runtime.motion.late import LateSteps
-from hapex.runtime.motion.outcome import ExtendFn, MoveKind, MoveOutcome, PassedFn, TrajectoryPoint
+from hapex.runtime.motion.outcome import (
+    FINE_SETTLE_KINDS,
+    ExtendFn,
+    MoveKind,
+    MoveOutcome,
+    PassedFn,
+    TrajectoryPoint,
+)
 from hapex.runtime.motion.step_checks import StepChecks
 from hapex.runtime.motion.timing import StepTiming
 from hapex.runtime.snapshot import ArmSnapshot
@@ -67,6 +74,11 @@ class MotionExecutor:
         self.goal_tolerance_m = goal_tolerance_m
         self.fine_tolerance_m = fine_tolerance_m
         self.settle_s = settle_s
+        # Moves that settle on their target (to ``fine_tolerance_m``, for up to ``settle_s``)
+        # once the reference is at rest; the others end there when the tip is within
+        # ``end_tolerance_m`` (else they settle as well).
+        self.fine_settle_kinds: frozenset[MoveKind] = FINE_SETTLE_KINDS
+        self.end_tolerance_m = 0.001  # about one encoder count at the tip
         # Half a firmware cycle of measurement age; the command acts from the next cycle for
         # two cycles, so its centre lies 1.5 cycles ahead.
         self.measure_delay_s = 0.5 * arm.limits.cycle_period_s
@@ -86,7 +98,17 @@ class MotionExecutor:
         self._last_tip: np.ndarray | None = None
         self.settle_timeout_s = 3.0
         self.observer_gain = 0.3
-        self.joint_accel_share = 0.5
+        # The share of the firmware's joint acceleration limit a line's reference may ask of
+        # any joint (path_accel_mps2); the rest is for the position correction, each joint's
+        # lead for its lag and the Jacobian's change along the line. 0.65: on 6x6x3 (BENCHMARKS
+        # 4a) the largest tracking error stays as at 0.5 (1.4 mm) with 0.6 % of the steps
+        # shortened to the firmware limit; at 0.8 one transit was 6.6 mm off (2.3 % shortened).
+        self.joint_accel_share = 0.65
+        # Joint moves (turns between directions, to the ready pose) without a speed of their
+        # own: these shares of the speed and acceleration a command reaches on this arm
+        # (hapex.runtime.motion.joints.joint_move_limits).
+        self.joint_move_speed_share = 0.9
+        self.joint_move_accel_share = 0.7
         self.path_accel_samples = 4  # steps of the walk along a line in path_accel_mps2
         self._counts_rad = np.asarray(arm.limits.encoder_resolution_rad, dtype=float)
         # The second level of the dead-man: a step starting this late brakes the arm and the

@@ -29,6 +29,13 @@ class MoveKind(str, Enum):
 # transit past an unknown cell the stick clears by less (seen on the 10x10x6 benchmark run).
 STOPPING_POINT_CHECKED = frozenset({MoveKind.PROBE, MoveKind.JOG})
 
+# Moves that settle on their target once the reference is at rest (to 0.1 mm on an arm with a
+# joint estimate, for up to 0.1 s: hapex.runtime.motion.identified): the probe's end is the
+# launch point of the next probe and what the control benchmark measures, a jog's is asked
+# for. A transit or retract ends in known-free space and the next move plans from the
+# measured tip, so it ends as soon as the tip is within the executor's ``end_tolerance_m``.
+FINE_SETTLE_KINDS = frozenset({MoveKind.PROBE, MoveKind.JOG})
+
 
 @dataclass(frozen=True)
 class Extension:
