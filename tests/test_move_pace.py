@@ -45,7 +45,9 @@ def test_joint_moves_use_the_reachable_limits_and_stream_nothing_past_the_firmwa
     v_ref, a_ref, clip = joint_move_limits(ex, None)
     v_lim = np.asarray(ex.arm.limits.speed_rad_s)
     np.testing.assert_allclose(v_ref, v_lim * ratio * ex.joint_move_speed_share)
-    np.testing.assert_allclose(a_ref, np.asarray(ex.arm.limits.accel_rad_s2) * ratio * 0.7)
+    np.testing.assert_allclose(
+        a_ref, np.asarray(ex.arm.limits.accel_rad_s2) * ratio * ex.joint_move_accel_share
+    )
     np.testing.assert_allclose(clip, v_lim * ratio)
     mock = mock_of(rig)
     sent: list[np.ndarray] = []
@@ -60,6 +62,7 @@ def test_joint_moves_use_the_reachable_limits_and_stream_nothing_past_the_firmwa
     record_firmware(rig, lambda: cycles.append(1))
     out = run_on(rig, clock, lambda: move_joints(ex, q1))
     assert out.reached, out.stop
+    assert mock.truncated_cycles <= 2  # the firmware barely had to cut an acceleration
     assert max(float(np.max(np.abs(qd) / v_lim)) for qd in sent) <= 1.0 + 1e-12
     fast_s = out.duration_s
     # The same move at half the firmware's speed limits (a caller's own fraction) is slower.

@@ -234,10 +234,14 @@ async def _follow(
             # counts are ~1 mm at the tip, so fine settling is bounded in time).
             if settle_deadline is None:
                 settle_deadline = t_k + ex.settle_s
-            # A transit or retract need not settle finely (outcome.FINE_SETTLE_KINDS).
-            end_ok = kind not in ex.fine_settle_kinds and remaining <= ex.end_tolerance_m
-            if end_ok or remaining <= ex.fine_tolerance_m or (
-                t_k >= settle_deadline and remaining <= ex.goal_tolerance_m
+            # A transit, a retract or a probe into an unknown cell (a boundary) need not settle
+            # finely (outcome.FINE_SETTLE_KINDS).
+            coarse = kind not in ex.fine_settle_kinds or state.boundary is not None
+            end_ok = coarse and remaining <= ex.end_tolerance_m
+            if (
+                end_ok
+                or remaining <= ex.fine_tolerance_m
+                or (t_k >= settle_deadline and remaining <= ex.goal_tolerance_m)
             ):
                 outcome.reached = True
                 ex.timing.computed(time.perf_counter() - w0)

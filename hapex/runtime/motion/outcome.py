@@ -30,10 +30,12 @@ class MoveKind(str, Enum):
 STOPPING_POINT_CHECKED = frozenset({MoveKind.PROBE, MoveKind.JOG})
 
 # Moves that settle on their target once the reference is at rest (to 0.1 mm on an arm with a
-# joint estimate, for up to 0.1 s: hapex.runtime.motion.identified): the probe's end is the
-# launch point of the next probe and what the control benchmark measures, a jog's is asked
-# for. A transit or retract ends in known-free space and the next move plans from the
-# measured tip, so it ends as soon as the tip is within the executor's ``end_tolerance_m``.
+# joint estimate, for up to 0.1 s: hapex.runtime.motion.identified): a straight move whose end
+# is the point asked for (a jog; the control benchmark's lines, which measure it). A transit or
+# retract ends in known-free space, and a probe into an unknown cell (a move with a boundary:
+# the explorer's) has swept its cell once its tip is at the centre; the next move plans from
+# the measured tip, so these end as soon as the tip is within the executor's
+# ``end_tolerance_m`` (else they settle too).
 FINE_SETTLE_KINDS = frozenset({MoveKind.PROBE, MoveKind.JOG})
 
 
