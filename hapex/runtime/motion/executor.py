@@ -105,13 +105,6 @@ class MotionExecutor:
         # singularity at 0.2 m/s, 0.65 doubled the tracking error (0.9 -> 1.75 mm; 7.2 mm in
         # a 10x10x6 run) and 0.8 stopped it at 10 mm (BENCHMARKS 4a). Kept at 0.5.
         self.joint_accel_share = 0.5
-        # Joint moves (turns between directions, to the ready pose) without a speed of their
-        # own: these shares of the speed and acceleration a command reaches on this arm
-        # (hapex.runtime.motion.joints.joint_move_limits). A joint move sends one point per
-        # step, so its change lands in one 10 ms cycle: at 0.4 the firmware truncates almost
-        # none of them (1 cycle on a 2.7 s turn; 16 at the old flat half of the limits).
-        self.joint_move_speed_share = 0.9
-        self.joint_move_accel_share = 0.4
         self.path_accel_samples = 4  # steps of the walk along a line in path_accel_mps2
         self._counts_rad = np.asarray(arm.limits.encoder_resolution_rad, dtype=float)
         # The second level of the dead-man: a step starting this late brakes the arm and the

@@ -51,41 +51,14 @@ class JointMove:
         return np.asarray(p), np.asarray(v)
 
 
-def joint_move_limits(
-    ex: MotionExecutor, speed_fraction: float | None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The reference's joint speed and acceleration limits and the clip on every command.
-
-    ``speed_fraction`` given: that fraction of the firmware's speed limits for the reference
-    and the clip, half its acceleration limit (the caller's own choice, e.g. a calibration).
-    ``None``: the executor's ``joint_move_speed_share`` and ``joint_move_accel_share`` of what
-    a command within the firmware's limits *reaches* on this arm (the limit times each joint's
-    reached/commanded ratio, which the velocity observer sends boosted by its inverse), and
-    the clip at that reachable speed, so the position correction has the rest."""
-    lim = ex.arm.limits
-    v_lim = np.asarray(lim.speed_rad_s, dtype=float)
-    a_lim = np.asarray(lim.accel_rad_s2, dtype=float)
-    if speed_fraction is not None:
-        speed = v_lim * speed_fraction
-        return speed, a_lim * 0.5, speed
-    obs = ex.velocity_observer
-    ratio = np.ones(6) if obs is None else np.minimum(np.asarray(obs.ratio, float), 1.0)
-    return (
-        v_lim * ratio * ex.joint_move_speed_share,
-        a_lim * ratio * ex.joint_move_accel_share,
-        v_lim * ratio,
-    )
-
-
 async def move_joints(
     ex: MotionExecutor,
     q_target: np.ndarray,
-    speed_fraction: float | None = None,
+    speed_fraction: float = 0.5,
     gain_per_s: float = 4.0,
     tolerance_rad: float = 0.004,
 ) -> MoveOutcome:
-    """Drive the joints to ``q_target`` (collision-checked every step, contact armed);
-    ``speed_fraction``: see :func:`joint_move_limits`."""
+    """Drive the joints to ``q_target`` (collision-checked every step, contact armed)."""
     with paused_while_moving(not ex.clock.simulated):
         return await _move_joints(ex, q_target, speed_fraction, gain_per_s, tolerance_rad)
 
@@ -93,17 +66,19 @@ async def move_joints(
 async def _move_joints(
     ex: MotionExecutor,
     q_target: np.ndarray,
-    speed_fraction: float | None,
+    speed_fraction: float,
     gain_per_s: float,
     tolerance_rad: float,
 ) -> MoveOutcome:
     """The joint move with the line move's rules: the reference advances one period per step
-    (a stalled loop never catches up in a burst), every command is clipped
-    (:func:`joint_move_limits`), and a late step brakes the arm, after which the
+    (a stalled loop never catches up in a burst), every command is clipped to
+    ``speed_fraction`` of the joint limits, and a late step brakes the arm, after which the
     move is planned again from the measured joints (:mod:`hapex.runtime.motion.late`)."""
     q0 = ex.measured_q()
     q_goal = q0 + ex.model.joint_delta(q0, np.asarray(q_target, float))  # type: ignore[attr-defined]
-    speed, accel, clip = joint_move_limits(ex, speed_fraction)
+    lim = ex.arm.limits
+    speed = np.asarray(lim.speed_rad_s) * speed_fraction
+    accel = np.asarray(lim.accel_rad_s2) * 0.5
     start = ex.tip_m(q0)
     outcome = MoveOutcome(MoveKind.TRANSIT, False, start, start, ex.tip_m(q_goal))
     if ex.latch.tripped:
@@ -156,8 +131,8 @@ async def _move_joints(
                 ex.latch.trip(StopReason.TRACKING_ERROR, t_k, "joint move did not settle")
                 break
             qd = v_ref + gain_per_s * err
-            # One speed clip for every move: the part of the limits this move may use.
-            qd *= min(1.0, float(np.min(clip / np.maximum(np.abs(qd), 1e-12))))
+            # One speed clip for every move: the fraction of the limits this move may use.
+            qd *= min(1.0, float(np.min(speed / np.maximum(np.abs(qd), 1e-12))))
             q_next = q + qd * ex.period_s
             problem = ex.joint_limit_violation(q_next)
             if problem:
