@@ -60,24 +60,14 @@ def small_grid() -> GridSpec:
     return GridSpec.placed((3, 3, 2), 0.06, 0.66, -0.04)
 
 
-@lru_cache(maxsize=64)
-def direction_pass_or_none(g: GridSpec, pitch_yaw: tuple[float, float]) -> Pass | None:
-    """The direction's model and reach table on ``g``; None when the arm reaches no cell
-    of it at that direction."""
+@lru_cache(maxsize=8)
+def direction_pass(g: GridSpec, pitch_yaw: tuple[float, float]) -> Pass:
     prof = profile()
     tool = prof.tool.at_orientation(pitch_yaw[0], pitch_yaw[1], 0.0)
     m = ArmModel.from_profile(replace(prof, tool=tool))
     seed = direction_seed(m, model(), g, np.asarray(prof.ready_rad))
-    if seed is None:
-        return None
-    p = Pass(m, compute_reach(m, g, seed))
-    return p if p.reach.in_reach_count else None
-
-
-def direction_pass(g: GridSpec, pitch_yaw: tuple[float, float]) -> Pass:
-    p = direction_pass_or_none(g, pitch_yaw)
-    assert p is not None
-    return p
+    assert seed is not None
+    return Pass(m, compute_reach(m, g, seed))
 
 
 def explore_by_direction(

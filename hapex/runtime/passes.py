@@ -25,7 +25,7 @@ the explorer's single run under that rule.
 
 from __future__ import annotations
 
-from collections.abc import Awaitable, Callable
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 
 from hapex.core.directions import angle_deg
@@ -42,7 +42,6 @@ from hapex.core.probe_options import (
 )
 from hapex.core.reach import ReachMap
 from hapex.runtime.explorer import Explorer, ExploreResult, Observer
-from hapex.runtime.inside_turn import leave_turning, turn_inside_towards
 from hapex.runtime.offload import off_loop
 from hapex.runtime.rig import Rig
 
@@ -129,14 +128,13 @@ async def _probe_what_is_left(
     rule: ProbeRule | None,
     cache: RefusalCache,
     rounds: int = 3,
-    turn: Callable[[Index], Awaitable[bool]] | None = None,
 ) -> None:
     """After the planner at this direction has nothing left: every probe still possible at
     this direction, from the launch cell that makes it possible (the planner picks one launch
-    per cell; another may be the one that works), nearest first. A launch no path at this
-    direction leads to is reached by re-entering the grid, or else by ``turn`` (a turn of the
-    tool inside the grid)."""
+    per cell; another may be the one that works), nearest first."""
     for _ in range(rounds):
+        if explorer.current is None:
+            return
         free = frozenset(cells.cells(CellState.FREE))
         targets = [i for i in grid.indices() if cells.is_unknown(i) and p.reach.is_in_reach(i)]
         pending = await off_loop(
@@ -155,41 +153,10 @@ async def _probe_what_is_left(
             return
         progress = False
         for t, launch in sorted(inside.items(), key=lambda tl: _manhattan(explorer, tl[1])):
-            if not cells.is_unknown(t):
-                continue
-            cur = explorer.current
-            # No way to the launch at this direction from here: in again through a cell of the
-            # near face that has one.
-            stuck = cur is None or explorer.passable_path(cur, launch) is None
-            if (
-                stuck
-                and not await _reenter_towards(explorer, launch)
-                and (turn is None or not await turn(launch))
-            ):
-                continue
-            if await explorer.probe_planned(t, launch):
+            if cells.is_unknown(t) and await explorer.probe_planned(t, launch):
                 progress = progress or not cells.is_unknown(t)
         if not progress:
             return
-
-
-async def _reenter_towards(explorer: Explorer, launch: Index) -> bool:
-    """Leave the grid and enter it again at the nearest-layer cell with the shortest path of
-    cells passable at this direction to ``launch``; False if there is none or it fails."""
-    entries: list[tuple[int, Index]] = []
-    for e in explorer.passable():
-        if e[2] == 0:
-            path = explorer.passable_path(e, launch)
-            if path is not None:
-                entries.append((len(path), e))
-    if not entries:
-        return False
-    if explorer.current is not None and not await explorer.leave_grid():
-        return False
-    for _n, e in sorted(entries):
-        if await explorer.enter_free(e):
-            return True
-    return False
 
 
 def _manhattan(explorer: Explorer, cell: Index) -> int:
@@ -221,36 +188,6 @@ async def explore_passes(
     # The scene's obstacles only ever become free during a run, so a refused line stays
     # refused until a cell it hit is freed.
     cache: RefusalCache = {}
-    tables = [p.table for p in passes]
-
-    def make_explorer(j: int) -> Explorer:
-        ex = Explorer(
-            rig,
-            grid,
-            make_planner(),
-            passes[j].reach,
-            cells=cells,
-            journal=journal,
-            observer=observer,
-            blend=blend,
-            final=False,
-            reachable_later=reach_all,
-        )
-        ex.probe_rule = rule
-        return ex
-
-    def orient(j: int) -> None:
-        use_orientation(rig, passes[j].model)
-
-    def turn_towards(ex: Explorer, k: int) -> Callable[[Index], Awaitable[bool]]:
-        async def turn(launch: Index) -> bool:
-            ok, via = await turn_inside_towards(ex, tables, k, launch, orient, make_explorer)
-            if via is not None:
-                results.append(via)
-            return ok
-
-        return turn
-
     for _group in range(max_groups):
         # Up to seconds of planning with the arm at rest: off the loop on the real clock.
         k = await off_loop(
@@ -260,27 +197,32 @@ async def explore_passes(
             break
         inside = explorer is not None and explorer.current is not None
         if inside and explorer is not None and not await explorer.leave_grid():
-            assert current is not None
-            out, via = await leave_turning(explorer, tables, current, orient, make_explorer)
-            if via is not None:
-                results.append(via)
-            if not out:
-                explorer.result.refusals.append("could not leave the grid to turn the tool")
-                break
+            explorer.result.refusals.append("could not leave the grid to turn the tool")
+            break
         p = passes[k]
         use_orientation(rig, p.model)
         before = cells.unknown_count
-        explorer = make_explorer(k)
+        explorer = Explorer(
+            rig,
+            grid,
+            make_planner(),
+            p.reach,
+            cells=cells,
+            journal=journal,
+            observer=observer,
+            blend=blend,
+            final=False,
+            reachable_later=reach_all,
+        )
+        explorer.probe_rule = rule
         explorer.enter_mid_face = results != []
         explorer.status.phase = f"direction {k + 1} of {len(passes)}"
         on_explorer(explorer)
         try:
             results.append(await explorer.run())
-            await _probe_what_is_left(
-                explorer, rig, grid, p, cells, rule, cache, turn=turn_towards(explorer, k)
-            )
+            await _probe_what_is_left(explorer, rig, grid, p, cells, rule, cache)
         except BaseException:
-            if not any(r is explorer.result for r in results):
+            if not results or results[-1] is not explorer.result:
                 results.append(explorer.result)
             raise
         current = k
@@ -288,7 +230,18 @@ async def explore_passes(
             exhausted[k] = cells.grid.cell_count - cells.unknown_count
     if explorer is None:
         # Nothing could be probed at all: still give every cell its state.
-        explorer = make_explorer(0)
+        explorer = Explorer(
+            rig,
+            grid,
+            make_planner(),
+            passes[0].reach,
+            cells=cells,
+            journal=journal,
+            observer=observer,
+            blend=blend,
+            final=False,
+        )
+        explorer.probe_rule = rule
         on_explorer(explorer)
     # The last word on every cell still unknown.
     first = passes[0].reach

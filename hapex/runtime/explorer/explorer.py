@@ -7,7 +7,6 @@ import time
 
 from hapex.core.grid import CellState, Index
 from hapex.core.map import Reason
-from hapex.core.passable import passable_cells, passable_path
 from hapex.core.planners.base import Step, free_bfs, path_to
 from hapex.runtime.explorer.entry import EntryMixin
 from hapex.runtime.explorer.status import REACH_TO_REASON, ExploreResult
@@ -81,24 +80,6 @@ class Explorer(EntryMixin):
         self._notify("done" if self.final else "pass done")
         return self.result
 
-    def passable(self) -> frozenset[Index]:
-        """The known-free cells the tip can pass through at this direction
-        (:func:`hapex.core.passable.passable_cells`; computed once per map change)."""
-        key = self._change_count
-        cached = getattr(self, "_passable_cache", None)
-        if cached is not None and cached[0] == key:
-            return cached[1]  # type: ignore[no-any-return]
-        result = passable_cells(
-            self.map.cells(CellState.FREE), self.reach, self.rig.model, self.rig.scene
-        )
-        self._passable_cache = (key, result)
-        return result
-
-    def passable_path(self, start: Index, goal: Index) -> tuple[Index, ...] | None:
-        """The shortest path of face neighbours from ``start`` to ``goal`` through
-        :meth:`passable` cells (``start`` itself may be any free cell); None if there is none."""
-        return passable_path(self.grid, self.passable(), start, goal)
-
     async def probe_planned(self, target: Index, launch: Index) -> bool:
         """Probe ``target`` from the free cell ``launch`` (a probe found possible at this
         direction, e.g. by :func:`hapex.core.probe_options.probeable_cells`), travelling there
@@ -106,13 +87,10 @@ class Explorer(EntryMixin):
         path to ``launch``; refusals on the way defer the target as any probe's do."""
         if self.current is None or not self.map.is_unknown(target):
             return False
-        path = self.passable_path(self.current, launch)
-        if path is None:
-            _dist, parent = free_bfs(self.map, self.current)
-            if launch not in parent:
-                return False
-            path = path_to(parent, launch)
-        step = Step(target=target, path=path)
+        _dist, parent = free_bfs(self.map, self.current)
+        if launch not in parent:
+            return False
+        step = Step(target=target, path=path_to(parent, launch))
         refused = self._rule_refusal(target, self.center(launch))
         if refused is not None:
             self._defer(target, refused)
