@@ -86,7 +86,8 @@ async def turn_in_place(prober: object, to: ArmModel) -> bool:
     """Turn the rig's tool onto ``to``'s direction with the tip out of the grid (``prober``:
     the :class:`~hapex.runtime.prober.Prober` of the current direction, its tip outside the
     grid); False (the rig at its old direction, the tip at a turn point) when no turn point
-    gives a checked path. Refusals go to the prober's result."""
+    gives a checked path or a move of the turn is stopped (it goes back the way it came).
+    Refusals go to the prober's result."""
     from hapex.runtime.passes import use_orientation
     from hapex.runtime.prober_base import ProberBase
 
@@ -130,14 +131,27 @@ async def turn_in_place(prober: object, to: ArmModel) -> bool:
         if not legs:
             continue
         prober.status.phase = "turning the tool"
+        old = rig.model
         use_orientation(rig, to)
+        done = [q_now]
         for q in legs:
             prober._reset_latch()
             out = await move_joints(ex, q)
             prober._check_abort(out)
             if not out.reached:
-                prober.result.refusals.append("turn of the tool stopped")
-                return True  # at the new direction, wherever it stopped (the caller goes on)
+                # Stopped part-way (the executor's own check one step ahead, which the
+                # planned path did not foresee): back through the poses it came by, at the
+                # old direction, and the caller turns the old way.
+                why = out.stop.detail if out.stop is not None else "not reached"
+                prober.result.refusals.append(f"turn of the tool stopped: {why}")
+                for q_back in reversed(done):
+                    prober._reset_latch()
+                    back = await move_joints(ex, q_back)
+                    prober._check_abort(back)
+                use_orientation(rig, old)
+                prober._reset_latch()
+                return False
+            done.append(q)
         prober._reset_latch()
         return True
     prober.result.refusals.append(f"turn of the tool in front of the grid: {why}")

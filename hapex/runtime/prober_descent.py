@@ -235,6 +235,17 @@ class DescentMixin(ProberBase):
             proportional=ex.contact_brake_proportional,
         )
 
+    def _passed(self, cell: Index) -> None:
+        """The tip passed the centre of the column's ``cell`` without a contact: free, unless
+        the map knows it occupied already (a box filling part of it, touched from the side:
+        the line misses that part; the cell stays occupied and the tip's cell for transits is
+        the last free one). Making it free raised a map conflict that ended the run (box
+        family seed 2)."""
+        if self.map.is_unknown(cell):
+            self.classify(cell, CellState.FREE)
+        if self.map.is_free(cell):
+            self.current = cell
+
     async def _leg_move(
         self, plan: Descent, h: int, part_m: np.ndarray | None = None
     ) -> DescentOutcome | int:
@@ -272,8 +283,7 @@ class DescentMixin(ProberBase):
         def on_passed(_p: np.ndarray) -> None:
             k = levels.pop(0)
             if k >= 0:
-                self.classify(plan.cell(k), CellState.FREE)
-                self.current = plan.cell(k)
+                self._passed(plan.cell(k))
 
         self._contact_kind = "descent"
         try:
@@ -293,8 +303,7 @@ class DescentMixin(ProberBase):
             if part_m is not None:
                 return h
             if last >= 0:
-                self.classify(plan.cell(last), CellState.FREE)
-                self.current = plan.cell(last)
+                self._passed(plan.cell(last))
             return last
         # Stopped before the first level still ahead: the tip is in that level's cell (or the
         # cells further down the chain an extension opened), above it is the last level passed.
