@@ -348,6 +348,8 @@ def test_calibrate_sensor_cli_reports_confused_sensor(heavy_profile, tmp_path, c
     assert code == 0 and "CONFUSED SENSOR" in out and (tmp_path / "c.toml").is_file()
 
 
+# On the real clock (the stale-stream check allows 50 ms without a sample): run alone.
+@pytest.mark.realtime
 def test_calibrate_sensor_by_hand_against_the_daq_emulator(heavy_profile, tmp_path, capsys):
     code = main(
         [
