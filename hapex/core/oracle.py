@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from hapex.core.collision import CollisionScene
 from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.map import ExplorationMap
-from hapex.core.probe_options import DirectionTable, ProbeRule, RefusalCache, find_probe
+from hapex.core.probe_options import DirectionTable, ProbeRule, RefusalCache, probeable_cells
 from hapex.core.world import World
 
 
@@ -72,6 +72,21 @@ class OracleResult:
         return sorted(bad)
 
 
+def truth_scene(
+    grid: GridSpec,
+    body_min_m: Sequence[float],
+    body_max_m: Sequence[float],
+    body_exempt: Sequence[str] = (),
+) -> CollisionScene:
+    """The oracles' collision scene (the stick the only part a target's cell is open to), with
+    nothing known free yet."""
+    scene = CollisionScene(
+        grid, body_min_m, body_max_m, stick_parts=("stick",), body_exempt=body_exempt
+    )
+    scene.sync_free(())
+    return scene
+
+
 def oracle(
     grid: GridSpec,
     world: World,
@@ -83,17 +98,9 @@ def oracle(
 ) -> OracleResult:
     occupied = truth_occupied(grid, world)
     free = reachable_free(grid, occupied)
-    scene = CollisionScene(
-        grid, body_min_m, body_max_m, stick_parts=("stick",), body_exempt=body_exempt
-    )
+    scene = truth_scene(grid, body_min_m, body_max_m, body_exempt)
     scene.sync_free(i for i in grid.indices() if i not in occupied)
-    how: dict[Index, tuple[int, Index | None]] = {}
-    for t in grid.indices():
-        for k, table in enumerate(tables):
-            launch = find_probe(table, scene, grid, free, t, rule)
-            if launch is not False:
-                how[t] = (k, launch if isinstance(launch, tuple) else None)
-                break
+    how = probeable_cells(tables, scene, grid, free, grid.indices(), rule)
     return OracleResult(frozenset(how), occupied, how)
 
 
@@ -107,12 +114,9 @@ def learnable(
     body_exempt: Sequence[str] = (),
 ) -> OracleResult:
     """The cells a probing run could classify at best (see the module): the fixpoint of
-    :func:`find_probe` from nothing known, with the ground truth answering each probe."""
+    :func:`probeable_cells` from nothing known, with the ground truth answering each probe."""
     occupied = truth_occupied(grid, world)
-    scene = CollisionScene(
-        grid, body_min_m, body_max_m, stick_parts=("stick",), body_exempt=body_exempt
-    )
-    scene.sync_free(())
+    scene = truth_scene(grid, body_min_m, body_max_m, body_exempt)
     known_free: set[Index] = set()
     how: dict[Index, tuple[int, Index | None]] = {}
     cache: RefusalCache = {}
@@ -122,14 +126,12 @@ def learnable(
         for t in grid.indices():
             if t in how:
                 continue
-            for k, table in enumerate(tables):
-                launch = find_probe(table, scene, grid, known_free, t, rule, cache=cache)
-                if launch is False:
-                    continue
-                how[t] = (k, launch if isinstance(launch, tuple) else None)
-                if t not in occupied:
-                    known_free.add(t)
-                    scene.set_free(t)
-                changed = True
-                break
+            hit = probeable_cells(tables, scene, grid, known_free, [t], rule, cache=cache)
+            if t not in hit:
+                continue
+            how[t] = hit[t]
+            if t not in occupied:
+                known_free.add(t)
+                scene.set_free(t)
+            changed = True
     return OracleResult(frozenset(how), occupied, how)

@@ -3,6 +3,7 @@ classify with full knowledge of the world, and how much of that a run classified
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -20,16 +21,32 @@ from hapex.runtime.passes import Pass
 def world_oracle(
     profile: Profile, grid: GridSpec, world: World, passes: list[Pass] | None = None
 ) -> OracleResult:
-    passes = passes or direction_passes(profile, grid)
-    first = passes[0].model
-    return oracle(
+    """:func:`hapex.core.oracle.oracle` with the profile's candidate directions."""
+    return _with_profile(oracle, profile, grid, world, passes or direction_passes(profile, grid))
+
+
+def world_learnable(
+    profile: Profile, grid: GridSpec, world: World, passes: list[Pass]
+) -> OracleResult:
+    """:func:`hapex.core.oracle.learnable` with the profile's candidate directions."""
+    return _with_profile(learnable, profile, grid, world, passes)
+
+
+def _with_profile(
+    fn: Callable[..., OracleResult],
+    profile: Profile,
+    grid: GridSpec,
+    world: World,
+    passes: list[Pass],
+) -> OracleResult:
+    return fn(
         grid,
         world,
         [p.table for p in passes],
         probe_rule(profile),
         profile.body.min_m,
         profile.body.max_m,
-        first.body_exempt_capsules(),
+        passes[0].model.body_exempt_capsules(),
     )
 
 
@@ -105,18 +122,3 @@ def dense_report(
             for v in verdicts
         ],
     }
-
-
-def world_learnable(
-    profile: Profile, grid: GridSpec, world: World, passes: list[Pass]
-) -> OracleResult:
-    """:func:`hapex.core.oracle.learnable` with the profile's candidate directions."""
-    return learnable(
-        grid,
-        world,
-        [p.table for p in passes],
-        probe_rule(profile),
-        profile.body.min_m,
-        profile.body.max_m,
-        passes[0].model.body_exempt_capsules(),
-    )
