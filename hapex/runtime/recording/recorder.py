@@ -253,12 +253,13 @@ class RunRecorder:
     def _drain_stops(self) -> None:
         rig = self.rig
         hist = rig.latch.history
-        for ev in hist[self._n_stops : len(hist)]:
+        end = len(hist)  # read once: the run's thread may append a stop while this drains
+        for ev in hist[self._n_stops : end]:
             level = "WARN" if ev.reason in _WARN else "ERROR"
             text = ev.reason.value + (f": {ev.detail}" if ev.detail else "")
             self.writer.event(ev.t_s, "events/stops", text, level)
             self.rows["stops"] += 1
-        self._n_stops = len(hist)
+        self._n_stops = end
         events = rig.monitor.events
         new = events[self._n_contacts : len(events)]
         for c in new:
