@@ -4,6 +4,7 @@ collector kept out of moves, the scheduling policy."""
 from __future__ import annotations
 
 import gc
+import os
 import threading
 
 import pytest
@@ -69,8 +70,6 @@ def test_no_automatic_collection_while_moving_on_the_real_clock_only():
 
 
 def test_realtime_scheduling_is_restored_and_says_what_it_got(monkeypatch):
-    import os
-
     result: list[Scheduling] = []
 
     def body() -> None:
@@ -102,3 +101,54 @@ def test_doctor_says_whether_the_loop_may_run_real_time():
     info = check_realtime(sim, lambda: refused)
     assert info[0].status is Status.INFO and "not permitted" in info[0].summary
     assert "rtprio" in info[0].fix
+
+
+def _policy() -> int:
+    return os.sched_getscheduler(0)
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_getscheduler"), reason="Linux scheduling policies")
+def test_the_loop_thread_is_real_time_while_a_move_runs_and_normal_at_rest():
+    """The loop's thread holds SCHED_FIFO (where the run may use it) only inside a move: at
+    rest, where the explorer plans inline, it runs under the normal policy, so a long plan
+    never takes a core from another real-time loop on the machine."""
+    import numpy as np
+
+    from hapex.config import load_profile
+    from hapex.core.kinematics import ArmModel
+    from hapex.core.world import load_world
+    from hapex.runtime.clock import RealClock
+    from hapex.runtime.motion import MoveKind
+    from hapex.runtime.rig import build_sim_rig
+    from hapex.runtime.session import ready_configuration
+
+    profile = load_profile("sim")
+    model = ArmModel.from_profile(profile)
+    clock = RealClock()
+    rig = build_sim_rig(
+        profile, load_world("empty"), clock, q0_rad=ready_configuration(model, profile), model=model
+    )
+    seen: dict[str, list[int]] = {"rest": [], "moving": []}
+    commands = rig.pacer.set_command
+
+    def spy(*args, **kwargs):
+        seen["moving"].append(_policy())
+        return commands(*args, **kwargs)
+
+    rig.pacer.set_command = spy  # type: ignore[method-assign]
+
+    async def scenario() -> None:
+        async with rig:
+            seen["rest"].append(_policy())
+            target = rig.executor.tip_m() + np.array([0.0, 0.0, 0.02])
+            await rig.executor.move_line(target, 0.05, MoveKind.JOG)
+            seen["rest"].append(_policy())
+
+    before = _policy()
+    clock.run(scenario())
+    assert _policy() == before
+    assert clock.scheduling is not None
+    assert seen["rest"] == [os.SCHED_OTHER, os.SCHED_OTHER]
+    assert len(seen["moving"]) > 10
+    want = os.SCHED_FIFO if clock.scheduling.realtime else os.SCHED_OTHER
+    assert set(seen["moving"]) == {want}

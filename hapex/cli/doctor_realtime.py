@@ -67,7 +67,8 @@ def _loop_finding(profile: Profile, got: Scheduling) -> list[Finding]:
             Finding(
                 "real time",
                 Status.OK,
-                f"SCHED_FIFO permitted: the control loop runs at priority {LOOP_PRIORITY}, "
+                f"SCHED_FIFO permitted: the control loop runs at priority {LOOP_PRIORITY} "
+                f"while the arm moves (normal policy at rest, where it plans), "
                 f"the Kinova pacing thread at {PACING_PRIORITY}",
             )
         ]

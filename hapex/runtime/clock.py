@@ -51,9 +51,11 @@ class RealClock(Clock):
     """``time.monotonic``; sleeps to absolute deadlines so periodic loops do not drift.
 
     :meth:`run` lowers the interpreter's thread switch interval to
-    :data:`REAL_TIME_SWITCH_INTERVAL_S` for the run and, where permitted, runs the loop's
-    thread under ``SCHED_FIFO`` (:mod:`hapex.runtime.realtime`); both are restored afterwards
-    and :attr:`scheduling` says what the run got."""
+    :data:`REAL_TIME_SWITCH_INTERVAL_S` for the run (restored afterwards) and finds whether the
+    loop's thread may use ``SCHED_FIFO`` (:mod:`hapex.runtime.realtime`): :attr:`scheduling`
+    says what the run got, and each move holds that policy while it runs
+    (:func:`hapex.runtime.realtime.realtime_while`); at rest the thread runs under the normal
+    policy."""
 
     def __init__(self) -> None:
         from hapex.runtime.realtime import Scheduling
@@ -74,14 +76,13 @@ class RealClock(Clock):
         async def _wrap() -> T:
             return await main
 
-        from hapex.runtime.realtime import realtime_thread
+        from hapex.runtime.realtime import probe
 
         previous = sys.getswitchinterval()
         sys.setswitchinterval(min(previous, REAL_TIME_SWITCH_INTERVAL_S))
         try:
-            with realtime_thread() as scheduling:
-                self.scheduling = scheduling
-                return asyncio.run(_wrap())
+            self.scheduling = probe()
+            return asyncio.run(_wrap())
         finally:
             sys.setswitchinterval(previous)
 

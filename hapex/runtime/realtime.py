@@ -9,6 +9,14 @@ preempt ordinary processes the moment its timer fires. It needs root, ``CAP_SYS_
 and the run says so. The kernel's real-time throttling (``/proc/sys/kernel/sched_rt_runtime_us``,
 95% by default) keeps a runaway real-time thread from locking the machine.
 
+The loop's thread holds the policy only while the arm moves (:func:`realtime_while`, entered
+by every move of the executor); at rest it runs under the normal policy. At rest the explorer
+plans, inline for up to hundreds of milliseconds: under ``SCHED_FIFO`` that computation would
+take a core from every ordinary process, and from the real-time loop of any other run on the
+machine, which a FIFO thread of equal priority does not preempt (measured: with three real-clock
+runs on two cores, steps 36-98 ms late in the runs that were moving while another planned), and
+a long one would run into the kernel's real-time throttling.
+
 Set ``HAPEX_REALTIME=0`` to run without it.
 """
 
@@ -34,7 +42,9 @@ class Scheduling:
     detail: str = ""
 
     def describe(self) -> str:
-        text = f"{self.policy} priority {self.priority}" if self.realtime else self.policy
+        text = (
+            f"{self.policy} priority {self.priority} while moving" if self.realtime else self.policy
+        )
         return text + (f" ({self.detail})" if self.detail else "")
 
 
@@ -94,3 +104,22 @@ def normal_policy() -> None:
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     except (AttributeError, OSError):
         pass
+
+
+@contextmanager
+def realtime_while(scheduling: Scheduling | None) -> Iterator[None]:
+    """The block (a move) on the calling thread under ``SCHED_FIFO`` at the loop's priority if
+    ``scheduling`` (what :func:`probe` found for the run) permits it; the thread's own policy
+    again after. Inside a block that already holds a real-time policy it changes nothing."""
+    if scheduling is None or not scheduling.realtime:
+        yield
+        return
+    try:
+        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+            yield
+            return
+    except OSError:
+        yield
+        return
+    with realtime_thread(scheduling.priority or LOOP_PRIORITY):
+        yield

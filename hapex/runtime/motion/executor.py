@@ -24,8 +24,8 @@ from hapex.core.kinematics import ArmModel
 from hapex.runtime.clock import Clock
 from hapex.runtime.contact import ContactMonitor
 from hapex.runtime.motion import stops
-from hapex.runtime.motion.collector import paused_while_moving
 from hapex.runtime.motion.late import LateSteps
+from hapex.runtime.motion.moving import moving
 from hapex.runtime.motion.outcome import (
     FINE_SETTLE_KINDS,
     ExtendFn,
@@ -368,7 +368,7 @@ class MotionExecutor:
         boundary's speed from just before the stick enters the cell."""
         from hapex.runtime.motion.line import move_line
 
-        with paused_while_moving(not self.clock.simulated):
+        with moving(self.clock):
             return await move_line(
                 self,
                 target_m,

@@ -8,8 +8,8 @@ import time
 import numpy as np
 
 from hapex.core.control import StopReason
-from hapex.runtime.motion.collector import paused_while_moving
 from hapex.runtime.motion.executor import MotionExecutor
+from hapex.runtime.motion.moving import moving
 from hapex.runtime.motion.outcome import MoveKind, MoveOutcome
 
 
@@ -59,7 +59,7 @@ async def move_joints(
     tolerance_rad: float = 0.004,
 ) -> MoveOutcome:
     """Drive the joints to ``q_target`` (collision-checked every step, contact armed)."""
-    with paused_while_moving(not ex.clock.simulated):
+    with moving(ex.clock):
         return await _move_joints(ex, q_target, speed_fraction, gain_per_s, tolerance_rad)
 
 
