@@ -62,6 +62,7 @@ REALTIME_MODULES = frozenset(
         "test_late_steps.py",
         "test_loop_timing.py",
         "test_optoforce_can.py",
+        "test_optoforce_cli.py",
         "test_offload.py",
         "test_optoforce_serial.py",
         "test_pacer_doctor.py",

@@ -143,7 +143,7 @@ def test_a_run_leaves_its_folder_and_prints_plain_progress_off_a_terminal(tmp_pa
         cwd=tmp_path,
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=600,  # a hang guard only: ~15 s quiet, over 120 s niced at load 9
     )
     assert result.returncode == 0, result.stderr
     # The live view's plain fallback: progress lines, no escape codes, on stderr: one per
