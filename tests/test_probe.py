@@ -99,6 +99,37 @@ def test_requests_are_answered_from_the_near_face_outwards_nearest_next() -> Non
     assert order_requests(g, pts) == [1, 3, 0, 2]
 
 
+def test_the_need_planner_never_probes_a_cell_from_a_launch_whose_resting_stick_is_in_it() -> None:
+    """A launch whose pose at rest (the reach table's, the tip at its centre) puts the stick in
+    the target cannot be reached before the target is known free: the probe comes from the
+    other free neighbour (at 35 down, 60 right the stick at rest trails over the cell beside
+    it; that probe was chosen and its transit refused)."""
+    from hapex.core.need_planner import NeedPlanner
+    from hapex.core.sweep import Sweep
+
+    g = GridSpec((2, 1, 2), 0.1, (0.5, -0.1, 0.0))
+    target, beside, behind = (1, 0, 1), (0, 0, 1), (1, 0, 0)
+
+    class Sweeps:
+        def probe(self, launch, target):  # type: ignore[no-untyped-def]
+            return Sweep(frozenset({launch, target}))
+
+        def from_front(self, target):  # type: ignore[no-untyped-def]
+            return Sweep(frozenset({target}))
+
+        def line(self, seed, p_from, p_to, open_cells=frozenset()):  # type: ignore[no-untyped-def]
+            at = g.index_of(p_from)
+            return Sweep(frozenset({at, target}) if at == beside else frozenset({at}))
+
+    m = ExplorationMap(g)
+    for c in (beside, behind, (0, 0, 0)):
+        m.classify(c, CellState.FREE)
+    planner = NeedPlanner(g, Sweeps(), needs={target})
+    step = planner.next(m, beside, frozenset(g.indices()))
+    assert step is not None and step.target == target
+    assert step.path[-1] == behind  # not from `beside`, where the tip already is
+
+
 # -- on the rig --------------------------------------------------------------------------------
 
 

@@ -116,6 +116,19 @@ class NeedPlanner(Planner):
             return None
         return pre
 
+    def _at_rest(self, launch: Index) -> frozenset[Index]:
+        """The cells the arm, tool and stick touch with the tip resting at ``launch``'s centre
+        (the reach table's pose): a target among them cannot be probed from there, the arm
+        cannot be at the launch before the target is known free (at 35 degrees down, 60 right
+        the stick at rest in a cell trails over the cell beside it: the probe of that cell
+        from there was chosen, and its transit refused, again and again)."""
+        line = getattr(self.sweeps, "line", None)
+        if line is None:
+            return frozenset()
+        c = self.grid.center_m(launch)
+        sw = line(launch, c, c)
+        return sw.needed if sw.feasible else frozenset()
+
     def next(
         self, cells: ExplorationMap, current: Index | None, in_reach: Set[Index]
     ) -> NeedStep | None:
@@ -132,7 +145,7 @@ class NeedPlanner(Planner):
                     if launch not in dist or not self.allows(launch, t):
                         continue
                     pre = self._blocking(self.sweeps.probe(launch, t), t, cells, in_reach)
-                    if pre is None:
+                    if pre is None or t in self._at_rest(launch):
                         continue
                     cost = float(dist[launch])
                     if pre:

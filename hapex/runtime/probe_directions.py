@@ -269,12 +269,14 @@ class DirectionalProber:
             if not await self._use(nxt.direction):
                 break
             pr = self.probers[nxt.direction]
+            refusals0 = len(pr.result.refusals)
             ans = await pr.answer(at_m, request, prefer=nxt.descent.column)
             ans.direction_deg = direction_deg(self.passes[nxt.direction].model)
             self.directions_used.append(nxt.direction)
             total.attempts.append(
                 {"direction_deg": list(ans.direction_deg), "reason": ans.reason.value,
-                 "lowest_m": ans.lowest_m, "cells_explored": ans.cells_explored}
+                 "lowest_m": ans.lowest_m, "cells_explored": ans.cells_explored,
+                 "detail": ans.detail, "refusals": pr.result.refusals[refusals0:][-4:]}
             )  # fmt: skip
             total.cells_explored += ans.cells_explored
             total.contacts += ans.contacts

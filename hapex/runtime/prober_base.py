@@ -171,6 +171,7 @@ class ProberBase(Explorer):
         def missing() -> set[Index]:
             return {c for c in cells if not self.map.is_free(c)}
 
+        entered = False
         while True:
             self._check_stop_requests()
             if not missing() and not any(self.map.is_unknown(c) for c in extra):
@@ -182,6 +183,15 @@ class ProberBase(Explorer):
             inside = self.current is not None and self.map.is_free(self.current)
             nxt = self.needs.next(self.map, self.current if inside else None, self.available())
             if nxt is None:
+                # From outside the grid the planner sees only probes from the front: after a
+                # turn of the tool the space explored at the other direction is entered
+                # through known-free cells first, and the probes are planned from there (box
+                # family seed 1 at 35 down, 60 right: the cell beside the column, needed by the
+                # descent's first leg, was left unexplored).
+                if not inside and not entered:
+                    entered = True
+                    if await self._enter_near(cells | extra):
+                        continue
                 if self._retry_stale():
                     continue
                 return missing()
@@ -203,6 +213,20 @@ class ProberBase(Explorer):
             if not await self._transit_to(step):
                 continue
             await self._probe(step.target, self.center(step.launch), step.launch)
+
+    async def _enter_near(self, cells: frozenset[Index]) -> bool:
+        """From outside the grid into the known-free space nearest ``cells`` (through
+        known-free cells); False when there is none to enter."""
+        if self.current is not None or not cells:
+            return False
+        free = [c for c in self.map.cells(CellState.FREE) if c in self.in_reach]
+        if not free:
+            return False
+
+        def dist(c: Index) -> int:
+            return min(sum(abs(a - b) for a, b in zip(c, t, strict=True)) for t in cells)
+
+        return await self._enter_towards(min(free, key=lambda c: (dist(c), c)))
 
     async def _enter_towards(self, cell: Index) -> bool:
         """From outside the grid into the known-free nearest-layer cell nearest ``cell``
@@ -236,13 +260,42 @@ class ProberBase(Explorer):
             return False
         if self.current is None or not self.map.is_free(self.current):
             return False
-        if self.current == cell:
-            return True
+        # A transit refused only by unknown cells (the stick of a steep or sideways direction
+        # trails over cells no earlier direction needed: box family seed 1, the start cell of
+        # a top behind a taller box at 35 down, 60 right) explores them and goes on.
+        for _try in range(3):
+            if self.current == cell:
+                return True
+            try:
+                path = straightest_path(self.map, self.current, cell)
+            except ValueError:
+                return False
+            if await self._transit_to(Step(target=cell, path=path)):
+                return True
+            if not await self._open_transit(cell):
+                return False
+        return self.current == cell
+
+    async def _open_transit(self, cell: Index) -> bool:
+        """After a refused transit towards ``cell``: explore the unknown cells that refused its
+        next segment from where the tip is; False when something else refused it, or they
+        could not all be made free."""
+        if self.current is None or not self.map.is_free(self.current) or self.current == cell:
+            return False
         try:
-            path = straightest_path(self.map, self.current, cell)
+            segs = Step(target=cell, path=straightest_path(self.map, self.current, cell)).segments
         except ValueError:
             return False
-        return await self._transit_to(Step(target=cell, path=path))
+        if not segs:
+            return False
+        await self._to_centre()
+        chk = self._precheck(self.center(segs[0][1]), frozenset())
+        unknown = frozenset(c for c in chk.blocking if self.map.is_unknown(c))
+        if chk.ok or not chk.blocking or unknown != chk.blocking or not unknown <= self.in_reach:
+            return False
+        self.result.refusals.append(f"transit to {cell}: exploring {sorted(unknown)[:4]}")
+        await self.explore_needs(unknown, budget=self.start_budget)
+        return all(self.map.is_free(c) for c in unknown)
 
     async def get_ready(self) -> None:
         """From wherever the arm is (home, another orientation), a joint move to the free
