@@ -81,12 +81,22 @@ def test_robot_body_and_exemptions():
     assert not s.check([base]).collides
 
 
+def _fcl_alone(monkeypatch, sc, caps, opens):
+    """The hits of fcl alone: no distance screen, nothing remembered."""
+    import math
+
+    with monkeypatch.context() as m:
+        m.setattr(sc, "_clearance", lambda *a, **k: -math.inf)
+        m.setattr(sc, "_memo", type(sc._memo)())
+        return sc.check_open(caps, opens).hits
+
+
 def test_the_distance_screen_spares_fcl_only_where_fcl_finds_nothing(monkeypatch):
     """The arm's own capsules at random joint angles near home, against random sets of
     obstacle cells with random cells open to the stick: the hits (and their order) with the
     screen before fcl are those of fcl alone, near and in contact alike."""
-    import hapex.core.collision as collision
     from hapex.config import load_profile
+    from hapex.core.collision_screen import clear_of_cells
     from hapex.core.kinematics import ArmModel
 
     profile = load_profile("sim")
@@ -105,19 +115,62 @@ def test_the_distance_screen_spares_fcl_only_where_fcl_finds_nothing(monkeypatch
             caps = m.collision_capsules(np.asarray(profile.home_rad) + rng.normal(0, 0.5, 6))
             opens = {cells[int(i)] for i in rng.integers(0, len(cells), int(rng.integers(0, 3)))}
             with_screen = sc.check_open(caps, opens).hits
-            real = collision.clear_of_cells
-            monkeypatch.setattr(collision, "clear_of_cells", lambda *a, **k: False)
-            plain = sc.check_open(caps, opens).hits
-            monkeypatch.setattr(collision, "clear_of_cells", real)
+            plain = _fcl_alone(monkeypatch, sc, caps, opens)
             assert with_screen == plain
             screened["hits"] += len(plain)
             sticks = [c for c in caps if c.part.value == "stick"]
             screened["cleared"] += sum(
-                real(
-                    np.asarray(c.a_m), np.asarray(c.b_m), c.radius_m,
-                    (0, 5, 0, 5, 0, 2), sc._mask, g, sc._cell_side_m, opens,
+                clear_of_cells(
+                    np.asarray(c.a_m),
+                    np.asarray(c.b_m),
+                    c.radius_m,
+                    (0, 5, 0, 5, 0, 2),
+                    sc._mask,
+                    g,
+                    sc._cell_side_m,
+                    opens,
                 )  # fmt: skip
                 for c in sticks
             )
     # Both kinds were seen: configurations in contact and sticks the screen cleared.
     assert screened["hits"] > 10 and screened["cleared"] > 10, screened
+
+
+def test_capsules_remembered_clear_are_clear(monkeypatch):
+    """Random walks of the arm in small steps (so that the scene's memo of clear capsules
+    serves most checks) through a grid whose cells are made free and obstacles again, with
+    the cells open to the stick changing: every check gives the hits of fcl alone, in order."""
+    from hapex.config import load_profile
+    from hapex.core.kinematics import ArmModel
+
+    profile = load_profile("sim")
+    m = ArmModel.from_profile(profile)
+    rng = np.random.default_rng(11)
+    g = GridSpec.placed((6, 6, 3), 0.06, first_layer_x_m=0.5, bottom_z_m=0.05)
+    lo, hi = m.body_box()
+    cells = list(g.indices())
+    seen = {"remembered": 0, "hits": 0, "checks": 0}
+    for _trial in range(3):
+        sc = CollisionScene(g, lo, hi, body_exempt=m.body_exempt_capsules())
+        sc.sync_free([c for c in cells if rng.random() < 0.6])
+        # The stick's tip in a random cell of the grid, the arm around it.
+        start = cells[int(rng.integers(len(cells)))]
+        ik = m.ik_tip(np.asarray(g.center_m(start)), np.asarray(profile.home_rad))
+        q = ik.q
+        opens = {start}
+        for _ in range(150):
+            q = q + rng.normal(0, 0.004, 6)
+            if rng.random() < 0.05:
+                c = cells[int(rng.integers(len(cells)))]
+                (sc.set_free if rng.random() < 0.5 else sc.set_obstacle)(c)
+            if rng.random() < 0.05:
+                opens = {cells[int(rng.integers(len(cells)))]}
+            caps = m.collision_capsules(q)
+            before = sum(len(v) for v in sc._memo._entries.values())
+            got = sc.check_open(caps, opens).hits
+            seen["remembered"] += before > 0 and len(got) == 0
+            plain = _fcl_alone(monkeypatch, sc, caps, opens)
+            assert got == plain
+            seen["hits"] += len(plain)
+            seen["checks"] += 1
+    assert seen["hits"] > 10 and seen["remembered"] > 100, seen

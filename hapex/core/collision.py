@@ -21,10 +21,22 @@ from typing import Any, Protocol
 import fcl
 import numpy as np
 
-from hapex.core.collision_screen import bounding_boxes, cell_ranges, clear_of_cells
+from hapex.core.collision_memo import ClearMemo
+from hapex.core.collision_screen import (
+    SCREEN_FINE_STEP_M,
+    SCREEN_MARGIN_M,
+    bounding_boxes,
+    cell_clearance_m,
+    cell_ranges,
+)
 from hapex.core.grid import GridSpec, Index
 
 BODY = "robot_body"
+
+# How far beyond a capsule's bounding box the memo's clearance looks (hapex/core/
+# collision_memo.py): the most a capsule cleared in the grid may move before it is screened
+# again.
+MEMO_REACH_M = 0.03
 
 
 class CapsuleLike(Protocol):
@@ -135,6 +147,15 @@ class CollisionScene:
         self._cells_manager.setup()
         self._capsule_geoms: dict[tuple[str, float, float], fcl.CollisionObject] = {}
         self._request = fcl.CollisionRequest()
+        # Capsules known clear (hapex/core/collision_memo.py), and which capsules are the
+        # stick's; the grid's box, every cell box inside it.
+        self._memo = ClearMemo()
+        self._stick_of: dict[tuple[str, int, float], bool] = {}
+        if grid is not None:
+            origin = np.asarray(grid.origin_m, dtype=float)
+            sw, sh, sd = grid.shape
+            self._grid_lo = origin
+            self._grid_hi = origin + np.array([sd, sw, sh], dtype=float) * grid.cell_size_m
 
     # -- obstacles ------------------------------------------------------------------------
     @property
@@ -154,6 +175,7 @@ class CollisionScene:
         if index not in self._blocked:
             self._blocked.add(index)
             self._mask[index] = True
+            self._memo.clear()
             self._cells_manager.registerObject(self._cell_objects[index])
             self._cells_manager.update()
 
@@ -200,6 +222,25 @@ class CollisionScene:
             pa, pb = a + (b - a) * (k / n), a + (b - a) * ((k + 1) / n)
             out.append(self._capsule_object(_Piece(f"{cap.name}#{k}", pa, pb, cap.radius_m)))
         return out
+
+    def _clearance(
+        self,
+        a_m: np.ndarray,
+        b_m: np.ndarray,
+        rng: tuple[int, ...] | None,
+        shut: Collection[Index],
+        radius_m: float,
+    ) -> float:
+        """The distance screen's lower bound on the segment's distance to the obstacle cells
+        of ``rng`` but ``shut``: with points SCREEN_STEP_M apart, and where that does not
+        clear the radius, SCREEN_FINE_STEP_M apart."""
+        grid, mask, side = self.grid, self._mask, self._cell_side_m
+        assert grid is not None
+        bound = cell_clearance_m(a_m, b_m, rng, mask, grid, side, shut)
+        if bound > radius_m + SCREEN_MARGIN_M:
+            return bound
+        fine = cell_clearance_m(a_m, b_m, rng, mask, grid, side, shut, SCREEN_FINE_STEP_M)
+        return max(bound, fine)
 
     def _cell_of(self, translation: np.ndarray) -> Index | None:
         if self.grid is None:
@@ -254,28 +295,72 @@ class CollisionScene:
         caps = list(capsules)
         if not caps:
             return CollisionReport(())
+        # Capsules the memo clears (clear before, and not moved by their margin since) have no
+        # contact; the others go through the screen and fcl.
+        memo = self._memo
+        stick_of = self._stick_of
+        opened: frozenset[Index] | None = None
+        todo: list[int] = []
+        keys: list[tuple[str, int, float]] = []
+        ends: list[tuple[list[float], list[float], bool]] = []
+        ndarray = np.ndarray
+        for i, cap in enumerate(caps):
+            key = (cap.name, id(cap.part), cap.radius_m)  # (an enum member is a singleton)
+            stick = stick_of.get(key)
+            if stick is None:
+                stick = stick_of[key] = _part_name(cap) in self._stick_parts
+            a_m, b_m = cap.a_m, cap.b_m
+            a = a_m.tolist() if type(a_m) is ndarray else [float(v) for v in a_m]
+            b = b_m.tolist() if type(b_m) is ndarray else [float(v) for v in b_m]
+            if stick and opened is None:
+                opened = frozenset(open_cells)
+            if not memo.clears(key, a, b, opened if stick else None):
+                todo.append(i)
+                keys.append(key)
+                ends.append((a, b, stick))
+        if not todo:
+            return CollisionReport(())
+        caps = [caps[i] for i in todo]
         # Every capsule's bounding box at once; fcl only for capsules near an obstacle cell
         # (and not cleared by the distance screen) or near the body.
-        a_all = np.array([c.a_m for c in caps], dtype=float)
-        b_all = np.array([c.b_m for c in caps], dtype=float)
-        r_all = np.array([float(c.radius_m) for c in caps])
+        a_all = np.array([e[0] for e in ends], dtype=float)
+        b_all = np.array([e[1] for e in ends], dtype=float)
+        r_all = np.array([float(k[2]) for k in keys])
         lo, hi = bounding_boxes(a_all, b_all, r_all)
         blo, bhi = np.asarray(self._body_lo), np.asarray(self._body_hi)
-        near_body_all: list[bool] = np.all((lo <= bhi) & (hi >= blo), axis=1).tolist()
+        # Each box's gap to the body box (> 0: apart along some axis) and to the grid's box.
+        body_gap: list[float] = np.maximum(blo - hi, lo - bhi).max(axis=1).tolist()
         grid = self.grid
-        ranges = cell_ranges(lo, hi, grid) if grid is not None and self._cell_objects else None
+        use_cells = grid is not None and bool(self._cell_objects)
+        ranges = cell_ranges(lo, hi, grid) if use_cells else None  # type: ignore[arg-type]
+        if use_cells:
+            glo, ghi = self._grid_lo, self._grid_hi
+            grid_gap: list[float] = np.maximum(glo - hi, lo - ghi).max(axis=1).tolist()
+            grown = cell_ranges(lo - MEMO_REACH_M, hi + MEMO_REACH_M, grid)  # type: ignore[arg-type]
         for i, cap in enumerate(caps):
-            stick = _part_name(cap) in self._stick_parts
-            near_cells = (
-                ranges is not None
-                and ranges[i] is not None
-                and not clear_of_cells(
-                    a_all[i], b_all[i], float(r_all[i]), ranges[i], self._mask,
-                    grid, self._cell_side_m, open_cells if stick else (),  # type: ignore[arg-type]
-                )
-            )  # fmt: skip
-            near_body = near_body_all[i] and cap.name not in self._body_exempt
+            stick = ends[i][2]
+            cell_margin = math.inf
+            if ranges is None:
+                near_cells = False
+            elif ranges[i] is None:
+                near_cells = False
+                cell_margin = grid_gap[i] - SCREEN_MARGIN_M
+            else:
+                radius = float(r_all[i])
+                shut = open_cells if stick else ()
+                # Clear of the grown range (so of the screen's own, smaller one): the cells
+                # beyond it are MEMO_REACH_M further away than the screen's margin.
+                bound = self._clearance(a_all[i], b_all[i], grown[i], shut, radius)
+                near_cells = not bound > radius + SCREEN_MARGIN_M
+                cell_margin = min(bound - radius - SCREEN_MARGIN_M, MEMO_REACH_M)
+            exempt = cap.name in self._body_exempt
+            near_body = body_gap[i] <= 0.0 and not exempt
             if not (near_cells or near_body):
+                body_margin = math.inf if exempt else body_gap[i]
+                memo.remember(
+                    keys[i], ends[i][0], ends[i][1], min(cell_margin, body_margin),
+                    opened if stick else None,
+                )  # fmt: skip
                 continue
             obj = self._capsule_object(cap)
             if near_cells:

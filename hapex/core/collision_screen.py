@@ -20,6 +20,9 @@ from hapex.core.grid import GridSpec, Index
 # beyond the radius that spares fcl (far beyond fcl's own tolerance).
 SCREEN_STEP_M = 0.01
 SCREEN_MARGIN_M = 1e-4
+# Where the first bound does not clear a capsule, the bound again with points this far apart
+# (most capsules near a cell pass within a few millimetres of it, not within 0.1 mm).
+SCREEN_FINE_STEP_M = 0.002
 
 
 def bounding_boxes(
@@ -60,15 +63,32 @@ def clear_of_cells(
 ) -> bool:
     """True when the capsule ``a_m``-``b_m`` provably touches no obstacle cell (``mask``, cubes
     of ``cell_side_m`` at the cell centres) of its range ``rng`` but ``open_cells``: a lower
-    bound on the segment's distance to each (the distance at points at most
-    :data:`SCREEN_STEP_M` apart, less half their spacing, a box's distance being 1-Lipschitz)
-    exceeds the radius by :data:`SCREEN_MARGIN_M`. False says nothing."""
+    bound on the segment's distance to each (:func:`cell_clearance_m`) exceeds the radius by
+    :data:`SCREEN_MARGIN_M`. False says nothing."""
+    bound = cell_clearance_m(a_m, b_m, rng, mask, grid, cell_side_m, open_cells)
+    return bound > radius_m + SCREEN_MARGIN_M
+
+
+def cell_clearance_m(
+    a_m: np.ndarray,
+    b_m: np.ndarray,
+    rng: tuple[int, ...] | None,
+    mask: np.ndarray,
+    grid: GridSpec,
+    cell_side_m: float,
+    open_cells: Collection[Index] = (),
+    step_m: float = SCREEN_STEP_M,
+) -> float:
+    """A lower bound on the distance from the segment ``a_m``-``b_m`` to every obstacle cell
+    (``mask``) of the range ``rng`` but ``open_cells`` (inf where there is none): the distance
+    at points at most ``step_m`` apart, less half their spacing (a box's distance is
+    1-Lipschitz)."""
     if rng is None:
-        return True
+        return math.inf
     w0, w1, h0, h1, d0, d1 = rng
     iw, ih, id_ = np.nonzero(mask[w0 : w1 + 1, h0 : h1 + 1, d0 : d1 + 1])
     if iw.size == 0:
-        return True
+        return math.inf
     iw = iw + w0
     ih = ih + h0
     id_ = id_ + d0
@@ -79,7 +99,7 @@ def clear_of_cells(
         if not keep.all():
             iw, ih, id_ = iw[keep], ih[keep], id_[keep]
             if iw.size == 0:
-                return True
+                return math.inf
     s = grid.cell_size_m
     ox, oy, oz = grid.origin_m
     centres = np.empty((iw.size, 3))
@@ -88,12 +108,11 @@ def clear_of_cells(
     centres[:, 2] = oz + (ih + 0.5) * s
     d = b_m - a_m
     length = math.sqrt(float(d @ d))
-    n = max(1, math.ceil(length / SCREEN_STEP_M))
+    n = max(1, math.ceil(length / step_m))
     pts = a_m + np.linspace(0.0, 1.0, n + 1)[:, None] * d  # spacing length / n
     # Per point and cell: how far outside the cell's box along each axis.
     out = np.abs(pts[:, None, :] - centres[None, :, :])
     out -= cell_side_m / 2.0
     np.maximum(out, 0.0, out=out)
     d2 = np.einsum("pcj,pcj->pc", out, out)
-    bound = math.sqrt(float(d2.min())) - 0.5 * length / n
-    return bound > radius_m + SCREEN_MARGIN_M
+    return math.sqrt(float(d2.min())) - 0.5 * length / n
