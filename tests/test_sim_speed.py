@@ -328,3 +328,35 @@ def test_the_clearance_bound_takes_the_contact_model_signed_distances_bit_for_bi
         pts = rng.uniform(-1.0, 1.0, (65, 3))
         plain = _signed_distance(pts, lo, hi)[0]
         assert _signed_distance_only(pts, lo, hi).tobytes() == plain.tobytes()
+
+
+def test_the_contact_force_per_box_is_the_contact_model_bit_for_bit():
+    """box_contact_force against hapex.sim.contact.box_contact: sticks near, across and deep
+    inside random boxes (the deepest point outside, and inside where the normal is the
+    nearest face's axis), axis-aligned ones among them (equal depths along the stick)."""
+    from hapex.runtime.sim_force import _BoxShape, box_contact_force
+    from hapex.sim.contact import box_contact
+
+    rng = np.random.default_rng(5)
+    seen = {"none": 0, "outside": 0, "inside": 0}
+    for trial in range(1500):
+        lo = rng.uniform(-0.3, 0.3, 3)
+        box = Box(tuple(lo), tuple(lo + rng.uniform(0.01, 0.3, 3)), "b")
+        a = rng.uniform(lo - 0.05, np.asarray(box.max_m) + 0.05)
+        b = a + rng.normal(0.0, 0.2, 3)
+        if trial % 4 == 0:  # along an axis
+            b = a.copy()
+            b[trial % 3] += 0.3
+        r = float(rng.uniform(0.001, 0.05))
+        want = box_contact(box, a, b, r, 2000.0)
+        got = box_contact_force(_BoxShape(box), a, b, r, 2000.0)
+        if want is None:
+            assert got is None
+            seen["none"] += 1
+            continue
+        assert got is not None
+        assert np.array(got[0]).tobytes() == want.force_base_n.tobytes()
+        assert got[1] == want.depth_m
+        inside = all(box.min_m[i] <= want.point_m[i] <= box.max_m[i] for i in range(3))
+        seen["inside" if inside else "outside"] += 1
+    assert min(seen.values()) > 100, seen

@@ -26,7 +26,6 @@ from hapex.core.kinematics import ArmModel
 from hapex.core.world import Box, World
 from hapex.sim.contact import (
     _SAMPLES,
-    box_contact,
     dome_force,
     touched_point,
     weight_base_n,
@@ -119,6 +118,58 @@ def _signed_distance_only(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) ->
     outside = np.linalg.norm(np.maximum(d, 0.0), axis=1)
     inside = np.minimum(d.max(axis=1), 0.0)
     return outside + inside
+
+
+class _BoxShape:
+    """A world box's corners and centre as the contact model forms them, made once."""
+
+    __slots__ = ("lo", "hi", "center", "half", "lo_l", "hi_l", "center_l")
+
+    def __init__(self, box: Box) -> None:
+        self.lo, self.hi = np.asarray(box.min_m), np.asarray(box.max_m)
+        self.center = (self.lo + self.hi) / 2.0
+        self.half = (self.hi - self.lo) / 2.0
+        self.lo_l: list[float] = self.lo.tolist()
+        self.hi_l: list[float] = self.hi.tolist()
+        self.center_l: list[float] = self.center.tolist()
+
+
+def box_contact_force(
+    shape: _BoxShape, a_m: np.ndarray, b_m: np.ndarray, radius_m: float, k: float
+) -> tuple[list[float], float] | None:
+    """``hapex.sim.contact.box_contact``'s force and depth, the same numbers: the signed
+    distances of the stick's points by the same array operations (``np.linalg.norm`` along an
+    axis is ``sqrt((x*x + y*y) + z*z)``, the order Python's floats repeat), and the normal
+    only at the deepest point, in plain floats (the same operations on the same numbers)."""
+    a = a_m.tolist()
+    b = b_m.tolist()
+    lo, hi = shape.lo_l, shape.hi_l
+    for i in range(3):
+        if max(a[i], b[i]) + radius_m < lo[i] or min(a[i], b[i]) - radius_m > hi[i]:
+            return None
+    pts = a_m + _S * (b_m - a_m)
+    d = np.abs(pts - shape.center) - shape.half
+    m = np.maximum(d, 0.0)
+    outside = np.sqrt(np.add.reduce(m * m, axis=1))
+    inside = np.minimum(d.max(axis=1), 0.0)
+    depth = radius_m - (outside + inside)
+    j = int(np.argmax(depth))
+    dj = float(depth[j])
+    if dj <= 0.0:
+        return None
+    p = pts[j].tolist()
+    n = [p[i] - min(max(p[i], lo[i]), hi[i]) for i in range(3)]  # p - clip(p, lo, hi)
+    norm = math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+    if norm > 1e-12:
+        unit = [n[0] / norm, n[1] / norm, n[2] / norm]
+    else:
+        dd = d[j].tolist()
+        axis = dd.index(max(dd))  # np.argmax: the first of equal values
+        c = p[axis] - shape.center_l[axis]
+        unit = [0.0, 0.0, 0.0]
+        unit[axis] = -1.0 if c < 0.0 else 1.0  # np.sign, 0 taken as 1
+    kd = k * dj
+    return [kd * unit[0], kd * unit[1], kd * unit[2]], dj
 
 
 def _aabb_apart(lo: list[float], hi: list[float], box: Box, gap_m: float) -> bool:
@@ -218,21 +269,28 @@ def make_force_source(
         last[0], last[1] = key, out
         return out
 
+    shapes = {id(box): _BoxShape(box) for box in world.boxes}  # (the world keeps its boxes)
+
     def _contact_force(
         boxes: tuple[Box, ...], p_s: np.ndarray, tip: np.ndarray
     ) -> tuple[np.ndarray, float]:
-        total = np.zeros(3)
+        # hapex.sim.contact.box_contact per box (box_contact_force: the same numbers)
+        t0 = t1 = t2 = 0.0  # np.zeros(3), added to per box as numpy adds
         depth = 0.0
         found = False
         for box in boxes:
-            c = box_contact(box, p_s, tip, radius, k)
+            shape = shapes.get(id(box))
+            if shape is None:  # (not a box of the world)
+                shape = _BoxShape(box)
+            c = box_contact_force(shape, p_s, tip, radius, k)
             if c is None:
                 continue
-            total += c.force_base_n
-            if not found or c.depth_m > depth:
-                depth = c.depth_m
+            f, d = c
+            t0, t1, t2 = t0 + f[0], t1 + f[1], t2 + f[2]
+            if not found or d > depth:
+                depth = d
                 found = True
-        return total, depth
+        return np.array([t0, t1, t2]), depth
 
     def source(t_s: float) -> tuple[float, float, float]:
         if track is not None and track.ready:
