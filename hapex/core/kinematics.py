@@ -254,6 +254,14 @@ class ArmModel:
         """``T_base_tool_tip`` (4x4): the stick tip, z along the stick pointing out."""
         return self._pose(self._tip_id, q)
 
+    def tip_and_sensor_m(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The tip's and the sensor's positions (base frame): ``fk_tip(q)[:3, 3]`` and
+        ``fk_sensor(q)[:3, 3]``, the same numbers, without the 4x4 poses."""
+        q = self._check_q(q)
+        self._update(q)
+        oMf = self._data.oMf
+        return np.array(oMf[self._tip_id].translation), np.array(oMf[self._sensor_id].translation)
+
     def tip_jacobian(self, q: np.ndarray) -> np.ndarray:
         """6x6 Jacobian of the tip: rows (vx, vy, vz, wx, wy, wz) of the tip point, expressed
         in base-frame axes (Pinocchio LOCAL_WORLD_ALIGNED); m/rad and rad/rad."""

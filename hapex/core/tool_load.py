@@ -45,8 +45,7 @@ def tool_load_torque(
     def torque(q: Sequence[float]) -> Sequence[float]:
         qa = np.asarray(q, dtype=float)
         J = model.tip_jacobian(qa)
-        tip = model.fk_tip(qa)[:3, 3]
-        sensor = model.fk_sensor(qa)[:3, 3]
+        tip, sensor = model.tip_and_sensor_m(qa)  # fk_tip(qa)[:3, 3], fk_sensor(qa)[:3, 3]
         Jv, Jw = J[:3], J[3:]
         tau = np.zeros(6)
         for force, along in weights:
