@@ -14,7 +14,6 @@ from hapex.core.need_planner import NeedPlanner
 from hapex.core.planners.base import Step, free_bfs, straightest_path
 from hapex.core.sweep import SweepCache
 from hapex.runtime.explorer import Explorer
-from hapex.runtime.launch_check import launch_refusal
 from hapex.runtime.motion import MoveKind, MoveOutcome
 from hapex.runtime.probe_answer import ContactPoint
 
@@ -205,14 +204,7 @@ class ProberBase(Explorer):
                     continue
                 await self._probe(nxt.target, self.front_point(nxt.target), None)
                 continue
-            step = nxt.step
-            refused = launch_refusal(self, step)
-            if refused is not None:
-                self._defer(step.target, refused)
-                continue
-            if not await self._transit_to(step):
-                continue
-            await self._probe(step.target, self.center(step.launch), step.launch)
+            await self._travel_and_probe(nxt.step)
 
     async def _enter_near(self, cells: frozenset[Index]) -> bool:
         """From outside the grid into the known-free space nearest ``cells`` (through

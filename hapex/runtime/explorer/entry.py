@@ -10,10 +10,23 @@ from hapex.core.grid import Index
 from hapex.core.planners.base import Step, free_bfs, path_to
 from hapex.runtime.explorer.probe import ProbeMixin
 from hapex.runtime.explorer.transit import TransitMixin
+from hapex.runtime.launch_check import launch_refusal
 from hapex.runtime.motion import MoveKind, move_joints
 
 
 class EntryMixin(ProbeMixin, TransitMixin):
+    async def _travel_and_probe(self, step: Step) -> None:
+        """The planner's step: refused before travelling when the probe cannot be made from
+        its launch cell (:func:`hapex.runtime.launch_check.launch_refusal`), else the transit
+        there through known-free cells and the probe; every refusal defers the target."""
+        refused = launch_refusal(self, step)
+        if refused is not None:
+            self._defer(step.target, refused)
+            return
+        if not await self._transit_to(step):
+            return
+        await self._probe(step.target, self.center(step.launch), step.launch)
+
     def front_configuration(self, cell: Index) -> np.ndarray | None:
         """An arm configuration with the tip in front of ``cell`` that collides with nothing."""
         q_seed = self.reach.q_of(cell)

@@ -10,7 +10,6 @@ from hapex.core.map import Reason
 from hapex.core.planners.base import Step, free_bfs, path_to
 from hapex.runtime.explorer.entry import EntryMixin
 from hapex.runtime.explorer.status import REACH_TO_REASON, ExploreResult
-from hapex.runtime.launch_check import launch_refusal
 
 
 class Explorer(EntryMixin):
@@ -49,14 +48,7 @@ class Explorer(EntryMixin):
                 if refused is not None:
                     self._defer(step.target, refused)
                     continue
-                # Refuse before travelling: can the probe be made from the launch cell?
-                refused = launch_refusal(self, step)
-                if refused is not None:
-                    self._defer(step.target, refused)
-                    continue
-                if not await self._transit_to(step):
-                    continue
-                await self._probe(step.target, self.center(step.launch), step.launch)
+                await self._travel_and_probe(step)
         finally:
             self.rig.pacer.zero(self.rig.clock.now_s())
         return self._finish(w0, t0)
