@@ -349,12 +349,25 @@ def test_the_arm_stops_when_the_control_loop_stops_feeding_the_pacer():
 # -- the dead-man, level 2: the watchdog on a late control step -------------------------------
 
 
-def _hanging_jog(hangs_s: list[float]) -> tuple[object, dict]:
+def _hanging_jog(
+    hangs_s: list[float], then_every_s: float | None = None, **late: float
+) -> tuple[object, dict]:
     """A 4 cm jog on the real clock whose sample handler hangs the event loop once for each of
-    ``hangs_s`` (after 5 and then every 10 control steps)."""
+    ``hangs_s`` (after 5 and then every 10 control steps); with ``then_every_s``, after those
+    it hangs for the last of them every ``then_every_s`` (a machine that goes on stalling).
+    ``late`` sets the lateness rule's figures (quiet_s, hold_timeout_s)."""
     clock = RealClock()
     rig = sim_rig(clock)
-    result: dict = {"hung": []}
+    for name, value in late.items():
+        setattr(rig.executor.late, name, value)
+    result: dict = {"hung": [], "commands": []}
+    send = rig.pacer.set_command
+
+    def spy(qd, t_s, **kw):
+        result["commands"].append((time.monotonic(), tuple(qd)))
+        return send(qd, t_s, **kw)
+
+    rig.pacer.set_command = spy
 
     async def scenario() -> None:
         async with rig:
@@ -366,6 +379,13 @@ def _hanging_jog(hangs_s: list[float]) -> tuple[object, dict]:
                 if k < len(hangs_s) and n >= 5 + 10 * k:
                     result["hung"].append(time.monotonic())
                     time.sleep(hangs_s[k])
+                elif (
+                    then_every_s is not None
+                    and k >= len(hangs_s)
+                    and time.monotonic() - result["hung"][-1] >= then_every_s
+                ):
+                    result["hung"].append(time.monotonic())
+                    time.sleep(hangs_s[-1])
                 return tared(sample)
 
             rig.monitor.compensate = slow_compensate
@@ -390,14 +410,52 @@ def test_a_late_control_step_brakes_then_the_move_is_replanned_and_carries_on():
     assert len(late) == 1 and "late" in late[0].detail
 
 
-def test_repeated_late_steps_stop_the_move_with_watchdog_and_the_figures():
-    rig, result = _hanging_jog([0.05, 0.06, 0.07])
+def test_repeated_late_steps_hold_the_arm_at_rest_until_the_loop_keeps_time_then_carry_on():
+    rig, result = _hanging_jog([0.05, 0.06, 0.07], quiet_s=0.5)
     out = result["out"]
-    assert len(result["hung"]) == 3
+    assert len(result["hung"]) == 3 and result["late_stops"] == 3
+    holds = rig.executor.late.holds
+    assert len(holds) == 1 and holds[0].quiet and holds[0].held_s >= 0.5
+    # The hold began after the third late stop, with the arm braked: nothing moved while it held.
+    t_hold = holds[0].t_s
+    during = [qd for t, qd in result["commands"] if t_hold < t < t_hold + holds[0].held_s]
+    after = [qd for t, qd in result["commands"] if t > t_hold + holds[0].held_s]
+    assert during == [] and after  # no command while it held; the move went on after
+    assert out.reached, out.stop
+    assert out.final_error_m < 0.002
+    assert not any(e.reason is StopReason.WATCHDOG for e in rig.latch.history)
+
+
+def test_lateness_that_goes_on_while_holding_stops_the_move_with_watchdog_and_the_figures():
+    rig, result = _hanging_jog(
+        [0.05, 0.06, 0.07], then_every_s=0.2, quiet_s=0.5, hold_timeout_s=1.5
+    )
+    out = result["out"]
+    assert len(result["hung"]) > 3  # it went on stalling while the arm held
     assert not out.reached
     assert out.stop is not None and out.stop.reason is StopReason.WATCHDOG
-    assert "3 control steps started late" in out.stop.detail and "limit 30 ms" in out.stop.detail
+    detail = out.stop.detail
+    assert "3 control steps started late" in detail and "limit 30 ms" in detail
+    assert "never kept time for 0.5 s" in detail
+    holds = rig.executor.late.holds
+    assert len(holds) == 1 and not holds[0].quiet and holds[0].held_s >= 1.5
     assert result["speeds"] == ZERO
+
+
+def test_the_third_hold_within_ten_minutes_stops_the_run():
+    from hapex.runtime.motion.late import LateHold, LateSteps, LateVerdict
+
+    late = LateSteps(0.03)
+    verdicts = []
+    for hold_at in (0.0, 100.0, 200.0):
+        verdicts += [late.record(hold_at + dt, 0.08) for dt in (0.0, 1.0, 2.0)]
+        if verdicts[-1] is LateVerdict.HOLD:
+            late.held(LateHold(hold_at + 2.0, 5.0, 0.0, True))
+    B, H, A = LateVerdict.BRAKE, LateVerdict.HOLD, LateVerdict.ABORT
+    assert verdicts == [B, B, H, B, B, H, B, B, A]
+    assert "after 2 hold(s) at rest within 600 s" in late.abort_reason(202.0)
+    # Ten minutes after the first hold, a burst holds again instead.
+    assert late.record(700.0, 0.08) is B
 
 
 # -- a fault ends a jog: no reset makes a rig without its sensor safe ----------------------------

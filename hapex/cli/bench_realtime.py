@@ -47,6 +47,7 @@ def realtime(
     t.add_row("step lateness max", _ms(late["max"]), "<= 30 ms")
     t.add_row("step compute p50 / p99 / max", " / ".join(_ms(comp[k]) for k in comp), "")
     t.add_row("late stops", str(r["late_stops"]), "0")
+    t.add_row("holds at rest (repeated lateness)", str(len(r["late_holds"])), "0")
     t.add_row("scheduling", str(r["scheduling"]), "")
     t.add_row("load average (before / after)", " / ".join(map(str, r["load_average_1min"])), "")
     Console().print(t)

@@ -89,6 +89,7 @@ def run_realtime(
         "loop_compute_s": s["loop_compute_s"],
         "late_stops": s["late_stops"],
         "late_steps": s["late_steps"],
+        "late_holds": s["late_holds"],
         "scheduling": s["scheduling"],
         "sim_time_s": s["sim_time_s"],
         "wall_time_s": s["wall_time_s"],

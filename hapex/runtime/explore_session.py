@@ -340,6 +340,12 @@ def _summary(
         "late_stops": rig.executor.late_stops,
         # Each of them: when (the run's clock, s) and how late it started (s).
         "late_steps": [{"t_s": t, "late_s": late} for t, late in rig.executor.late.stops],
+        # Holds at rest after repeated lateness (motion/late.py): when, how long, the latest
+        # tick while holding, and whether the loop kept time again (else the run stopped).
+        "late_holds": [
+            {"t_s": h.t_s, "held_s": h.held_s, "worst_late_s": h.worst_late_s, "quiet": h.quiet}
+            for h in rig.executor.late.holds
+        ],
         "scheduling": _scheduling(rig),
         **_pacing(rig),
         "map": str(Path(out) / mapio.MAP_FILE),

@@ -9,6 +9,8 @@ import numpy as np
 
 from hapex.core.control import StopReason
 from hapex.runtime.motion.executor import MotionExecutor
+from hapex.runtime.motion.late import LateVerdict
+from hapex.runtime.motion.late_hold import hold_or_stop
 from hapex.runtime.motion.moving import moving
 from hapex.runtime.motion.outcome import MoveKind, MoveOutcome
 
@@ -95,7 +97,7 @@ async def _move_joints(
         t0 = ex.clock.now_s()
         tau = 0.0
         k = 0
-        late = False
+        late = hold = False
         if ex.velocity_observer is not None:
             ex.velocity_observer.restart()
         while True:
@@ -107,12 +109,13 @@ async def _move_joints(
             if ex.latch.tripped:
                 break
             if ex.late.is_late(late_s):
-                repeated = ex.late.record(t_k, late_s)
-                if repeated:
-                    ex.latch.trip(StopReason.WATCHDOG, t_k, repeated)
+                verdict = ex.late.record(t_k, late_s)
+                if verdict is LateVerdict.ABORT:
+                    ex.latch.trip(StopReason.WATCHDOG, t_k, ex.late.abort_reason(t_k))
                 else:
                     ex.latch.trip(StopReason.LATE_STEP, t_k, ex.late.describe(late_s))
                     late = True
+                    hold = verdict is LateVerdict.HOLD
                 break
             w0 = time.perf_counter()
             q = ex.measured_q()
@@ -156,6 +159,8 @@ async def _move_joints(
         ex._last_qd = np.zeros(6)
         if ex.latch.history[history_before:] != [ex.latch.event]:
             break  # something else tripped while braking: stop here
+        if hold and not await hold_or_stop(ex):
+            break
         ex.latch.reset()
     ex.pacer.zero(ex.clock.now_s())
     if ex.latch.tripped:

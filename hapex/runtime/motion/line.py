@@ -18,6 +18,8 @@ from hapex.core.boundary import Boundary
 from hapex.core.control import StepResult, StopReason, control_step
 from hapex.core.grid import Index
 from hapex.core.reference import LineReference, PathLimits
+from hapex.runtime.motion.late import LateVerdict
+from hapex.runtime.motion.late_hold import hold_or_stop
 from hapex.runtime.motion.outcome import (
     STOPPING_POINT_CHECKED,
     ExtendFn,
@@ -36,6 +38,7 @@ class Ended(Enum):
     REACHED = "reached"
     STOPPED = "stopped"  # the latch tripped
     LATE = "late"  # a late step braked the arm: re-plan and carry on
+    HOLD = "hold"  # repeated lateness braked it: hold at rest until on time, then carry on
 
 
 @dataclass
@@ -87,12 +90,14 @@ async def move_line(
         ended = await _follow(
             ex, state, outcome, speed_mps, kind, on_passed, lookahead_m, rotation_ref
         )
-        if ended is not Ended.LATE:
+        if ended is not Ended.LATE and ended is not Ended.HOLD:
             break
         await ex.wait_until_still()
         ex._last_qd = np.zeros(6)
         if ex.latch.history[history_before:] != [ex.latch.event]:
             break  # something else tripped while braking (a contact, a fault): stop here
+        if ended is Ended.HOLD and not await hold_or_stop(ex):
+            break
         ex.latch.reset()
     ex.pacer.zero(ex.clock.now_s())
     if ex.latch.tripped:
@@ -165,12 +170,12 @@ async def _follow(
         if ex.late.is_late(late_s):
             # The loop fell behind: the arm ran on an old command. Brake under control (the
             # latch's listener), then re-plan from where the arm stands; repeated: stop the run.
-            repeated = ex.late.record(t_k, late_s)
-            if repeated:
-                ex.latch.trip(StopReason.WATCHDOG, t_k, repeated)
+            verdict = ex.late.record(t_k, late_s)
+            if verdict is LateVerdict.ABORT:
+                ex.latch.trip(StopReason.WATCHDOG, t_k, ex.late.abort_reason(t_k))
                 return Ended.STOPPED
             ex.latch.trip(StopReason.LATE_STEP, t_k, ex.late.describe(late_s))
-            return Ended.LATE
+            return Ended.HOLD if verdict is LateVerdict.HOLD else Ended.LATE
         w0 = time.perf_counter()
         q = ex._observe(ex.measured_q(), q_est, qd_sent)
         if ex.velocity_observer is not None:
