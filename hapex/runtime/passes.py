@@ -188,6 +188,24 @@ async def explore_passes(
     # The scene's obstacles only ever become free during a run, so a refused line stays
     # refused until a cell it hit is freed.
     cache: RefusalCache = {}
+
+    def group_explorer(reach: ReachMap, reachable_later: frozenset[Index]) -> Explorer:
+        """The explorer of one direction group on the shared map, under the run's rule."""
+        made = Explorer(
+            rig,
+            grid,
+            make_planner(),
+            reach,
+            cells=cells,
+            journal=journal,
+            observer=observer,
+            blend=blend,
+            final=False,
+            reachable_later=reachable_later,
+        )
+        made.probe_rule = rule
+        return made
+
     for _group in range(max_groups):
         # Up to seconds of planning with the arm at rest: off the loop on the real clock.
         k = await off_loop(
@@ -202,19 +220,7 @@ async def explore_passes(
         p = passes[k]
         use_orientation(rig, p.model)
         before = cells.unknown_count
-        explorer = Explorer(
-            rig,
-            grid,
-            make_planner(),
-            p.reach,
-            cells=cells,
-            journal=journal,
-            observer=observer,
-            blend=blend,
-            final=False,
-            reachable_later=reach_all,
-        )
-        explorer.probe_rule = rule
+        explorer = group_explorer(p.reach, reach_all)
         explorer.enter_mid_face = results != []
         explorer.status.phase = f"direction {k + 1} of {len(passes)}"
         on_explorer(explorer)
@@ -230,18 +236,7 @@ async def explore_passes(
             exhausted[k] = cells.grid.cell_count - cells.unknown_count
     if explorer is None:
         # Nothing could be probed at all: still give every cell its state.
-        explorer = Explorer(
-            rig,
-            grid,
-            make_planner(),
-            passes[0].reach,
-            cells=cells,
-            journal=journal,
-            observer=observer,
-            blend=blend,
-            final=False,
-        )
-        explorer.probe_rule = rule
+        explorer = group_explorer(passes[0].reach, frozenset())
         on_explorer(explorer)
     # The last word on every cell still unknown.
     first = passes[0].reach
