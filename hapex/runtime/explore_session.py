@@ -371,9 +371,12 @@ def _pacing(rig: Rig) -> dict[str, Any]:
 
 
 def _scheduling(rig: Rig) -> str | None:
-    """The control loop thread's scheduling policy on the real clock (None when simulated)."""
+    """The control loop thread's scheduling policy on the real clock (None when simulated):
+    a real-time one is held only while the arm moves (hapex.runtime.motion.moving)."""
     got = getattr(rig.clock, "scheduling", None)
-    return got.describe() if got is not None else None
+    if got is None:
+        return None
+    return got.describe() + (" while moving" if got.realtime else "")
 
 
 def _dry_run_hardware(

@@ -42,9 +42,7 @@ class Scheduling:
     detail: str = ""
 
     def describe(self) -> str:
-        text = (
-            f"{self.policy} priority {self.priority} while moving" if self.realtime else self.policy
-        )
+        text = f"{self.policy} priority {self.priority}" if self.realtime else self.policy
         return text + (f" ({self.detail})" if self.detail else "")
 
 
