@@ -11,7 +11,7 @@ clears that stop and plans the rest of the same move from where the arm is.
 
 ``max_stops`` late stops within ``window_s`` say the machine is not keeping time (measured on
 the 2-core benchmark machine, a virtual machine: bursts of 70-100 ms stalls a few seconds apart
-for 10-20 s that an unrelated ``SCHED_FIFO`` 30 process saw at the same instants, with the
+over some 20 s that an unrelated ``SCHED_FIFO`` 30 process saw at the same instants, with the
 hypervisor's steal time rising). The arm, braked, then holds at rest with a zero command
 (:mod:`hapex.runtime.motion.late_hold`) until the loop has kept time for ``quiet_s``, and the
 move carries on. A hold that sees no such quiet within ``hold_timeout_s``, or the
