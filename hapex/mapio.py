@@ -11,6 +11,9 @@ The map file (JSON, written atomically: temporary file, fsync, rename)::
 Positions are in the arm base frame (x forward, y left, z up), metres; indices follow
 :mod:`hapex.core.grid`. Every cell is written; a cell missing from a file loads as unknown.
 ``reason`` is present exactly for the cells that were not reached (out_of_reach, blocked).
+A corrected cell (held free, then touched: :meth:`ExplorationMap.correct`) also says what it
+was and why it changed: ``{"state": "occupied", "was": "free", "why": "..."}``; the journal's
+line of a correction says the same.
 
 The journal (JSON lines) holds a header line, then one line per classified cell, each flushed
 and fsynced before :meth:`Journal.append` returns: a cell counts as classified once that call
@@ -153,14 +156,31 @@ def _cell_from_dict(raw: object, grid: GridSpec, where: str) -> Classification |
                 f"{where}: center_m {center} does not match cell {list(index)} of the grid "
                 f"(expected {[round(v, 6) for v in expected]})"
             )
+    was: CellState | None = None
+    if raw.get("was") is not None:
+        if raw["was"] != CellState.FREE.value or state is not CellState.OCCUPIED:
+            raise ConfigError(
+                f"{where}: only a free cell can be corrected to occupied, not "
+                f"{raw['was']!r} to {state.value!r}"
+            )
+        was = CellState.FREE
+    why = raw.get("why", "")
+    if not isinstance(why, str):
+        raise ConfigError(f"{where}: 'why' must be a string")
     if state is CellState.UNKNOWN:
         if reason is not None:
             raise ConfigError(f"{where}: an unknown cell cannot have a reason")
         return None
-    return Classification(index, state, reason)
+    return Classification(index, state, reason, was, why if was is not None else "")
 
 
-def _cell_to_dict(grid: GridSpec, index: Index, state: CellState, reason: Reason | None) -> dict:
+def _cell_to_dict(
+    grid: GridSpec,
+    index: Index,
+    state: CellState,
+    reason: Reason | None,
+    corrected: Classification | None = None,
+) -> dict:
     out: dict[str, Any] = {
         "index": list(index),
         "center_m": [round(v, 9) for v in grid.center_m(index)],
@@ -168,6 +188,9 @@ def _cell_to_dict(grid: GridSpec, index: Index, state: CellState, reason: Reason
     }
     if reason is not None:
         out["reason"] = reason.value
+    if corrected is not None and corrected.was is not None:
+        out["was"] = corrected.was.value
+        out["why"] = corrected.why
     return out
 
 
@@ -186,7 +209,9 @@ def map_to_dict(cells: ExplorationMap) -> dict[str, Any]:
         "format": MAP_FORMAT,
         "version": VERSION,
         "grid": grid_to_dict(cells.grid),
-        "cells": [_cell_to_dict(cells.grid, i, s, r) for i, s, r in cells.items()],
+        "cells": [
+            _cell_to_dict(cells.grid, i, s, r, cells.correction(i)) for i, s, r in cells.items()
+        ],
     }
 
 
@@ -273,6 +298,9 @@ def _change_line(change: Classification) -> str:
     out: dict[str, Any] = {"index": list(change.index), "state": change.state.value}
     if change.reason is not None:
         out["reason"] = change.reason.value
+    if change.was is not None:
+        out["was"] = change.was.value
+        out["why"] = change.why
     return json.dumps(out)
 
 

@@ -8,7 +8,12 @@ Rules the map enforces (it raises :class:`MapConflict` otherwise):
 
 - a classification is final: a classified cell may be classified again only with the same
   state and reason (a no-op, so replaying a journal is idempotent); ``free`` never becomes
-  ``occupied`` or the other way round;
+  ``occupied`` or the other way round by :meth:`~ExplorationMap.classify`;
+- the one exception is a **correction** (:meth:`~ExplorationMap.correct`): a cell held free
+  (a probe's stick swept its probe line without a touch) that the stick later touches
+  something in becomes occupied, visibly: the change says what the cell was and why it
+  changed, the map keeps it (:meth:`~ExplorationMap.corrections`), and replaying the
+  superseded ``free`` afterwards is a no-op;
 - the reason must fit the state (see :data:`REASONS_FOR`).
 
 *Blocked* is defined once, here (:meth:`ExplorationMap.enclosed_cells`): an unknown cell is
@@ -72,11 +77,20 @@ IMPASSABLE = frozenset({CellState.OCCUPIED, CellState.OUT_OF_REACH, CellState.BL
 
 @dataclass(frozen=True)
 class Classification:
-    """One learned fact: cell ``index`` is ``state`` (for ``reason`` when not reached)."""
+    """One learned fact: cell ``index`` is ``state`` (for ``reason`` when not reached).
+
+    A correction (see :meth:`ExplorationMap.correct`) also says the state it replaces
+    (``was``) and why (``why``)."""
 
     index: Index
     state: CellState
     reason: Reason | None = None
+    was: CellState | None = None
+    why: str = ""
+
+    @property
+    def is_correction(self) -> bool:
+        return self.was is not None
 
 
 class ExplorationMap:
@@ -89,6 +103,7 @@ class ExplorationMap:
         self._counts: dict[CellState, int] = dict.fromkeys(CellState, 0)
         self._counts[CellState.UNKNOWN] = grid.cell_count
         self._order: list[Classification] = []
+        self._corrected: dict[Index, Classification] = {}
 
     def copy(self) -> ExplorationMap:
         """An independent copy (the grid is shared; it is immutable)."""
@@ -98,6 +113,7 @@ class ExplorationMap:
         other._reason = dict(self._reason)
         other._counts = dict(self._counts)
         other._order = list(self._order)
+        other._corrected = dict(self._corrected)
         return other
 
     # -- queries ---------------------------------------------------------------------------
@@ -154,8 +170,17 @@ class ExplorationMap:
                 yield (w, h, d)
 
     def history(self) -> tuple[Classification, ...]:
-        """Every classification that changed the map, in the order it was made."""
+        """Every classification that changed the map, in the order it was made (a corrected
+        cell appears twice: as first classified, then its correction)."""
         return tuple(self._order)
+
+    def corrections(self) -> tuple[Classification, ...]:
+        """The corrections (cells held free that proved occupied), in the order made."""
+        return tuple(c for c in self._order if c.is_correction)
+
+    def correction(self, index: Index) -> Classification | None:
+        """The correction of ``index``, or None when it was never corrected."""
+        return self._corrected.get(index)
 
     # -- updates ---------------------------------------------------------------------------
 
@@ -178,6 +203,9 @@ class ExplorationMap:
                 f"(expected {', '.join(wanted)})"
             )
         old = self._state[index]
+        corrected = self._corrected.get(index)
+        if corrected is not None and state is corrected.was and reason is None:
+            return None  # what the correction superseded (a journal replayed over it)
         if old is not CellState.UNKNOWN:
             if old is state and self._reason.get(index) is reason:
                 return None
@@ -194,7 +222,41 @@ class ExplorationMap:
         self._order.append(change)
         return change
 
+    def correct(self, index: Index, why: str) -> Classification | None:
+        """A cell held free proved occupied (the stick touched something in it after a probe
+        had swept its probe line without a touch, see the module doc): make it occupied and
+        keep the change, with ``why``. None when it is corrected already; raises
+        :class:`MapConflict` for a cell that is not free (nothing to correct)."""
+        self._check(index)
+        done = self._corrected.get(index)
+        if done is not None:
+            return None
+        old = self._state[index]
+        if old is not CellState.FREE:
+            raise MapConflict(
+                f"cell {index} is {old.value}, not free: there is no free cell to correct"
+            )
+        self._state[index] = CellState.OCCUPIED
+        self._counts[CellState.FREE] -= 1
+        self._counts[CellState.OCCUPIED] += 1
+        change = Classification(index, CellState.OCCUPIED, None, CellState.FREE, why)
+        self._corrected[index] = change
+        self._order.append(change)
+        return change
+
     def apply(self, change: Classification) -> Classification | None:
+        if change.is_correction:
+            if change.was is not CellState.FREE or change.state is not CellState.OCCUPIED:
+                raise MapConflict(
+                    f"cell {change.index}: only free -> occupied is a correction, not "
+                    f"{change.was.value if change.was else 'none'} -> {change.state.value}"
+                )
+            if self._corrected.get(change.index) is not None:
+                return None
+            if self.is_unknown(change.index):
+                # A map that never held the cell free (a journal's tail replayed alone).
+                self.classify(change.index, CellState.FREE)
+            return self.correct(change.index, change.why)
         return self.classify(change.index, change.state, change.reason)
 
     # -- reachability ----------------------------------------------------------------------

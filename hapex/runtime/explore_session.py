@@ -316,6 +316,9 @@ def _summary(
         "tool_path_m": rig.executor.tool_path_m,
         "contacts": r.contacts,
         "contacts_outside_target": r.contacts_outside_target,
+        # Cells held free that the stick touched something in during a transit (each in
+        # map.json and the journal with what it was and why: hapex.runtime.transit_touch).
+        "corrections": len(explorer.map.corrections()),
         "max_overtravel_m": r.max_overtravel_m,
         **contact_summary(r.contact_records, simulated=rig.sim is not None),
         "sim_time_s": r.sim_time_s,

@@ -150,6 +150,7 @@ class DirectionalProber:
         self.max_tries = max(1, len(passes) if max_tries is None else max_tries)
         reach_all = frozenset().union(*(p.in_reach for p in passes))
         self.contact_points: list[ContactPoint] = []
+        touches: list[tuple[float, ...]] = []  # the run's transit touches, every direction's
         self.probers: list[Prober] = []
         for p in passes:
             pr = Prober(
@@ -158,6 +159,7 @@ class DirectionalProber:
                 model=p.model,
             )  # fmt: skip
             pr.contact_points = self.contact_points  # one list for the run
+            pr.transit_touches = touches
             pr.enter_mid_face = True  # after a turn, the front of the near face's middle first
             self.probers.append(pr)
         # Per direction: how many of the six grid-axis steps the probe rule allows there (the

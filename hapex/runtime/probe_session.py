@@ -188,6 +188,9 @@ def run_probe(req: ProbeRequest, console: Console) -> dict[str, Any]:
             "cells": cells.counts_by_name(),
             "contacts": len(prober.contact_points),
             "contacts_outside_target": result.contacts_outside_target,
+            # Cells held free that the stick touched something in during a transit (each in
+            # map.json and the journal with what it was and why: hapex.runtime.transit_touch).
+            "corrections": len(cells.corrections()),
             "max_overtravel_m": result.max_overtravel_m,
             "tool_turns": prober.turns,
             "tool_path_m": rig.executor.tool_path_m,

@@ -104,7 +104,16 @@ class Prober(DescentMixin):
         await self.get_ready()
         base = ProbeAnswer(at_m, None, ProbeReason.NO_SAFE_APPROACH, column=chosen.column)
         tried: list[str] = []
-        for h in self.start_levels(chosen):
+        levels_tried: set[int] = set()
+        while True:
+            # Again after every try: a try may have learned the column's cells (a start cell
+            # occupied, or corrected when the stick touched something in it on the way onto
+            # the line: the next level up is tried then).
+            levels = [h for h in self.start_levels(chosen) if h not in levels_tried]
+            if not levels:
+                break
+            h = levels[0]
+            levels_tried.add(h)
             plan = chosen.at_level(h)
             start = plan.start(self.sweeps)
             top = plan.cell(h)
@@ -120,6 +129,9 @@ class Prober(DescentMixin):
             self.lowest_m = float("inf")
             out = await self._descend(plan)
             assert out.reason is not None
+            if out.reason is ProbeReason.NO_SAFE_APPROACH and not self.map.is_free(top):
+                tried.append(f"{top} {self.map.state(top).value} (corrected on the approach)")
+                continue
             ans = ProbeAnswer(
                 at_m, None, out.reason, out.detail, plan.column, out.tip_m, line_m=plan.line_m
             )

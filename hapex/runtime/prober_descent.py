@@ -157,7 +157,6 @@ class DescentMixin(ProberBase):
         h = plan.start_h
         while True:
             self._check_stop_requests()
-            self.lowest_m = min(self.lowest_m, plan.point(h)[2])
             sw = plan.leg(self.sweeps, h)
             needs = sw.needed - plan.leg_open(h)
             if not self._leg_ready(plan, h) and h < plan.above_h:
@@ -171,6 +170,9 @@ class DescentMixin(ProberBase):
                     ProbeReason.NO_SAFE_APPROACH,
                     f"could not bring the tip back onto the line at {plan.point(h)[2]:.3f} m",
                 )
+            # The lowest the tip has been on the line (not where it was meant to get to: a
+            # request whose tip never got onto the line got no deeper than before).
+            self.lowest_m = min(self.lowest_m, plan.point(h)[2])
             if self._leg_ready(plan, h):
                 result = await self._leg_move(plan, h)
                 if isinstance(result, DescentOutcome):

@@ -77,6 +77,8 @@ class ExplorerCore:
         self._t0_s = rig.clock.now_s()
         # Latch events already looked at (see _check_stop_requests).
         self._latch_seen = len(rig.latch.history)
+        # Tip positions of the stick touches during transits (hapex.runtime.transit_touch).
+        self.transit_touches: list[tuple[float, ...]] = []
 
     # -- map and scene ---------------------------------------------------------------------
     def classify(self, index: Index, state: CellState, reason: Reason | None = None) -> None:

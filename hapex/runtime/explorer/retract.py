@@ -8,10 +8,22 @@ from hapex.core.control import StopReason
 from hapex.core.grid import Index
 from hapex.runtime.explorer.bookkeeping import ExplorerCore
 from hapex.runtime.explorer.status import ExploreAborted
-from hapex.runtime.motion import MoveKind
+from hapex.runtime.motion import MoveKind, MoveOutcome
 
 
 class RetractMixin(ExplorerCore):
+    async def _line(
+        self, target_m: np.ndarray, speed: float, kind: MoveKind, open_cells=frozenset(), **kw
+    ) -> MoveOutcome:  # type: ignore[no-untyped-def]
+        """Every one-line move; a transit that ends on a stick contact is handled as a touch
+        (recorded, its cell corrected, backed out: :mod:`hapex.runtime.transit_touch`)."""
+        out = await super()._line(target_m, speed, kind, open_cells, **kw)
+        if kind is MoveKind.TRANSIT and out.contact is not None:
+            from hapex.runtime.transit_touch import on_transit_touch
+
+            await on_transit_touch(self, out)
+        return out
+
     async def _retract(self, to_m: np.ndarray, leaving: frozenset[Index] = frozenset()) -> None:
         """Back along the line just travelled to where the move started; the stick may still
         be in the cells it is ``leaving``."""

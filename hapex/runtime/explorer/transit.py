@@ -3,11 +3,9 @@ straight segments, at transit speed."""
 
 from __future__ import annotations
 
-from hapex.core.control import StopReason
 from hapex.core.planners.base import Step
 from hapex.core.transit_shortcut import farthest_corner
 from hapex.runtime.explorer.retract import RetractMixin
-from hapex.runtime.explorer.status import ExploreAborted
 from hapex.runtime.motion import MoveKind
 
 
@@ -39,12 +37,10 @@ class TransitMixin(RetractMixin):
                 self.result.transit_cells += sum(abs(x - y) for x, y in zip(c, d, strict=True))
             i += k
             if out.contact is not None:
-                # Contact in known-free space: something moved in. Stop the run honestly.
-                self._record_contact(out, None)
-                raise ExploreAborted(
-                    StopReason.CONTACT,
-                    f"contact during transit near {b}: {out.stop.detail if out.stop else ''}",
-                )
+                # A stick touch in known-free space (a sliver of a cell off its probe line):
+                # recorded, the cell corrected, backed out by _line
+                # (hapex.runtime.transit_touch); the caller re-plans.
+                return False
             self._check_abort(out)
             if not out.reached:
                 self._defer(
