@@ -233,14 +233,13 @@ class CollisionScene:
     ) -> float:
         """The distance screen's lower bound on the segment's distance to the obstacle cells
         of ``rng`` but ``shut``: with points SCREEN_STEP_M apart, and where that does not
-        clear the radius, SCREEN_FINE_STEP_M apart."""
+        clear the radius (those cells only), SCREEN_FINE_STEP_M apart."""
         grid, mask, side = self.grid, self._mask, self._cell_side_m
         assert grid is not None
-        bound = cell_clearance_m(a_m, b_m, rng, mask, grid, side, shut)
-        if bound > radius_m + SCREEN_MARGIN_M:
-            return bound
-        fine = cell_clearance_m(a_m, b_m, rng, mask, grid, side, shut, SCREEN_FINE_STEP_M)
-        return max(bound, fine)
+        limit = radius_m + SCREEN_MARGIN_M
+        return cell_clearance_m(
+            a_m, b_m, rng, mask, grid, side, shut, refine=(limit, SCREEN_FINE_STEP_M)
+        )
 
     def _cell_of(self, translation: np.ndarray) -> Index | None:
         if self.grid is None:

@@ -78,11 +78,13 @@ def cell_clearance_m(
     cell_side_m: float,
     open_cells: Collection[Index] = (),
     step_m: float = SCREEN_STEP_M,
+    refine: tuple[float, float] | None = None,
 ) -> float:
     """A lower bound on the distance from the segment ``a_m``-``b_m`` to every obstacle cell
     (``mask``) of the range ``rng`` but ``open_cells`` (inf where there is none): the distance
     at points at most ``step_m`` apart, less half their spacing (a box's distance is
-    1-Lipschitz)."""
+    1-Lipschitz). With ``refine = (limit, fine_step_m)``, the cells whose bound is not above
+    ``limit`` are bounded again with points ``fine_step_m`` apart."""
     if rng is None:
         return math.inf
     w0, w1, h0, h1, d0, d1 = rng
@@ -108,6 +110,29 @@ def cell_clearance_m(
     centres[:, 2] = oz + (ih + 0.5) * s
     d = b_m - a_m
     length = math.sqrt(float(d @ d))
+    if refine is None:
+        return _bound(a_m, d, length, centres, cell_side_m, step_m)[0]
+    # Refined: the cells the first bound does not put beyond the limit, again with the finer
+    # points (each cell's bound is a lower bound either way, so is the larger of the two).
+    bound, per_cell = _bound(a_m, d, length, centres, cell_side_m, step_m)
+    limit, fine_step_m = refine
+    if bound > limit:
+        return bound
+    near = per_cell <= limit
+    fine = _bound(a_m, d, length, centres[near], cell_side_m, fine_step_m)[0]
+    rest = float(per_cell[~near].min()) if not near.all() else math.inf
+    return min(rest, max(float(per_cell[near].min()), fine))
+
+
+def _bound(
+    a_m: np.ndarray,
+    d: np.ndarray,
+    length: float,
+    centres: np.ndarray,
+    cell_side_m: float,
+    step_m: float,
+) -> tuple[float, np.ndarray]:
+    """The screen's lower bound over all ``centres`` and per centre."""
     n = max(1, math.ceil(length / step_m))
     pts = a_m + np.linspace(0.0, 1.0, n + 1)[:, None] * d  # spacing length / n
     # Per point and cell: how far outside the cell's box along each axis.
@@ -115,4 +140,5 @@ def cell_clearance_m(
     out -= cell_side_m / 2.0
     np.maximum(out, 0.0, out=out)
     d2 = np.einsum("pcj,pcj->pc", out, out)
-    return math.sqrt(float(d2.min())) - 0.5 * length / n
+    per_cell = np.sqrt(d2.min(axis=0)) - 0.5 * length / n
+    return math.sqrt(float(d2.min())) - 0.5 * length / n, per_cell
