@@ -360,3 +360,76 @@ def test_the_contact_force_per_box_is_the_contact_model_bit_for_bit():
         inside = all(box.min_m[i] <= want.point_m[i] <= box.max_m[i] for i in range(3))
         seen["inside" if inside else "outside"] += 1
     assert min(seen.values()) > 100, seen
+
+
+class SlowTrack(ScriptedTrack):
+    """The stick creeps down onto the post at 0.3 mm per cycle, presses 1 mm, lifts off and
+    goes on sideways past the far box's edge (the bounds carried from earlier distances)."""
+
+    def _pose(self):  # type: ignore[override]
+        n = self.n
+        z = 0.062 - 0.0003 * min(n, 60) + 0.0005 * max(0, n - 60)  # down 18 mm, then up
+        y = 0.002 * max(0, n - 90)  # then sideways
+        tip = np.array([0.75, y, z])
+        sensor = tip + np.array([-0.25, 0.05, 0.15])
+        R = np.eye(3) if n % 7 else np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+        return sensor, tip, R
+
+
+def test_force_source_with_the_distance_bounds_is_the_plain_contact_model_bit_for_bit():
+    """A slow approach, a press and a lift-off: every sample of the force source (the boxes
+    that may touch, the per-interval and per-sample bounds from earlier distances) is the plain
+    contact model's, and the touches the same."""
+    profile = load_profile("sim")
+    track = SlowTrack()
+    touches: list[tuple[float, float]] = []
+    source = make_force_source(profile, None, None, WORLD, track, touches)  # type: ignore[arg-type]
+    weight = weight_base_n(profile.tool.stick_mass_kg)
+    k, r = profile.sensor.contact_stiffness_n_per_m, profile.tool.stick_radius_m
+    clear = touching = 0
+    starts = []
+    was = 0.0
+    for cycle in range(160):
+        t_k = 0.005 + 0.01 * cycle
+        track.n = cycle
+        track.on_cycle(t_k)
+        for j in range(10):
+            t = t_k + 0.001 * j - 0.001
+            p_s, tip, R = track.at(t)
+            c = stick_contact(WORLD, p_s, tip, r, k)
+            f = dome_force(R, c.force_base_n + weight)
+            assert source(t) == (float(f[0]), float(f[1]), float(f[2]))
+            if c.depth_m > 0.0 and was <= 0.0:
+                starts.append(t)
+            was = c.depth_m
+            clear += c.depth_m == 0.0
+            touching += c.depth_m > 0.0
+    assert clear > 800 and touching > 300
+    assert [s for s, _ in touches] == starts
+
+
+def test_the_tool_load_torque_in_floats_is_the_matrix_products():
+    """The torque of the tool's weight (plain floats, the fused product the matrix kernel
+    uses) against Jc^T m g by numpy's products, on random configurations."""
+    from hapex.core.kinematics import ArmModel
+    from hapex.core.tool_load import GRAVITY_MPS2, HANDLE_AND_SENSOR_KG, tool_load_torque
+
+    profile = load_profile("sim")
+    model = ArmModel.from_profile(profile)
+    torque = tool_load_torque(profile, model)
+    loads = ((HANDLE_AND_SENSOR_KG, 0.0), (profile.tool.stick_mass_kg, 0.5))
+    rng = np.random.default_rng(11)
+    exact = 0
+    for _ in range(400):
+        q = np.asarray(profile.home_rad) + rng.normal(0.0, 1.0, 6)
+        J = model.tip_jacobian(q)
+        tip, sensor = model.tip_and_sensor_m(q)
+        want = np.zeros(6)
+        for mass, along in loads:
+            x, y, z = (sensor + along * (tip - sensor) - tip).tolist()
+            skew = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+            want += (J[:3] - skew @ J[3:]).T @ np.array([0.0, 0.0, -mass * GRAVITY_MPS2])
+        got = np.asarray(torque(tuple(q.tolist())))
+        assert np.max(np.abs(got - want)) <= 1e-15  # rounding only (a kernel without fma)
+        exact += got.tobytes() == want.tobytes()
+    assert exact > 0

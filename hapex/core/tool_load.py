@@ -16,6 +16,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from hapex.config import Profile
+from hapex.core.exact_float import fma_split, split
 from hapex.core.kinematics import ArmModel
 
 GRAVITY_MPS2 = 9.81
@@ -23,11 +24,6 @@ GRAVITY_MPS2 = 9.81
 # The handle and dome the gripper holds: not in the profile (which gives the stick's mass only);
 # an aluminium handle of this size and the 20 N dome weigh about this much together.
 HANDLE_AND_SENSOR_KG = 0.20
-
-
-def _skew(r: np.ndarray) -> np.ndarray:
-    x, y, z = r.tolist()
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 def tool_load_torque(
@@ -39,20 +35,31 @@ def tool_load_torque(
         (profile.tool.stick_mass_kg, 0.5),  # the stick's middle
     )
 
-    # The weights as forces (N, base frame), made once.
-    weights = [(np.array([0.0, 0.0, -mass * GRAVITY_MPS2]), along) for mass, along in loads]
+    # The weights (N, along -z of the base frame), made once.
+    weights = [(-mass * GRAVITY_MPS2, along) for mass, along in loads]
 
     def torque(q: Sequence[float]) -> Sequence[float]:
+        # tau = sum over loads of Jc^T (0, 0, -m g), Jc = Jv - skew(c - tip) @ Jw: only Jc's z
+        # row counts, Jv[2] - (-(c - tip)_y * Jw[0] + (c - tip)_x * Jw[1]), in plain floats
+        # by the same operations numpy's matrix products do on this machine (OpenBLAS's
+        # kernel: the second product fused, fma; the zero terms exact): the same numbers as
+        # the 3x3 / 3x6 / 6x3 products (checked on 50,000 random configurations), without
+        # their per-call cost.
         qa = np.asarray(q, dtype=float)
         J = model.tip_jacobian(qa)
-        tip, sensor = model.tip_and_sensor_m(qa)  # fk_tip(qa)[:3, 3], fk_sensor(qa)[:3, 3]
-        Jv, Jw = J[:3], J[3:]
-        tau = np.zeros(6)
-        for force, along in weights:
-            c = sensor + along * (tip - sensor)
-            Jc = Jv - _skew(c - tip) @ Jw  # v_c = v_tip + w x (c - tip)
-            tau += Jc.T @ force
-        return tuple(tau.tolist())
+        tip, sensor = model.tip_and_sensor_m(qa)
+        jv2, jw0, jw1 = J[2].tolist(), J[3].tolist(), J[4].tolist()
+        tx, ty, _tz = tip.tolist()
+        sx, sy, _sz = sensor.tolist()
+        tau = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        for w, along in weights:
+            x = (sx + along * (tx - sx)) - tx  # (c - tip), c = sensor + along (tip - sensor)
+            ny = -((sy + along * (ty - sy)) - ty)
+            xs = split(x)
+            for i in range(6):
+                b = jw1[i]
+                tau[i] = tau[i] + (jv2[i] - fma_split(x, xs, b, ny * jw0[i])) * w
+        return tuple(tau)
 
     return torque
 

@@ -10,13 +10,18 @@ cannot touch it at any of those samples, and the contact model's answer for it i
 contact" without asking; the boxes that may touch are asked at every sample exactly as before.
 When no box may touch, the dome reads the stick's weight alone at the cycle's rotation, the
 same number the full computation gives (the spring force is an exact zero), cached per
-rotation. Same samples, bit for bit (tests/test_sim_force.py).
+rotation. Where a box may touch, the least signed distance of the stick's points found
+earlier (per cycle by Clearance, per sample by the contact model where it found no contact)
+less how far the stick's ends have moved since bounds the distance now: clear by more than the
+radius, the box is passed over without the array computation (per interval, or per sample).
+Same samples, bit for bit (tests/test_sim_force.py, tests/test_sim_speed.py).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from math import dist
 
 import numpy as np
 
@@ -141,22 +146,36 @@ def box_contact_force(
     distances of the stick's points by the same array operations (``np.linalg.norm`` along an
     axis is ``sqrt((x*x + y*y) + z*z)``, the order Python's floats repeat), and the normal
     only at the deepest point, in plain floats (the same operations on the same numbers)."""
-    a = a_m.tolist()
-    b = b_m.tolist()
+    return box_contact_force_sd(shape, a_m, b_m, a_m.tolist(), b_m.tolist(), radius_m, k)[0]
+
+
+def box_contact_force_sd(
+    shape: _BoxShape,
+    a_m: np.ndarray,
+    b_m: np.ndarray,
+    a: list[float],
+    b: list[float],
+    radius_m: float,
+    k: float,
+) -> tuple[tuple[list[float], float] | None, float | None]:
+    """:func:`box_contact_force` (``a``, ``b``: the ends as lists), and, where it found no
+    contact from the stick's points, their least signed distance to the box (None where the
+    extents alone said no contact, or where it found one)."""
     lo, hi = shape.lo_l, shape.hi_l
     for i in range(3):
         if max(a[i], b[i]) + radius_m < lo[i] or min(a[i], b[i]) - radius_m > hi[i]:
-            return None
+            return None, None
     pts = a_m + _S * (b_m - a_m)
     d = np.abs(pts - shape.center) - shape.half
     m = np.maximum(d, 0.0)
     outside = np.sqrt(np.add.reduce(m * m, axis=1))
     inside = np.minimum(d.max(axis=1), 0.0)
-    depth = radius_m - (outside + inside)
+    sd = outside + inside
+    depth = radius_m - sd
     j = int(np.argmax(depth))
     dj = float(depth[j])
     if dj <= 0.0:
-        return None
+        return None, float(sd.min())
     p = pts[j].tolist()
     n = [p[i] - min(max(p[i], lo[i]), hi[i]) for i in range(3)]  # p - clip(p, lo, hi)
     norm = math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
@@ -169,7 +188,7 @@ def box_contact_force(
         unit = [0.0, 0.0, 0.0]
         unit[axis] = -1.0 if c < 0.0 else 1.0  # np.sign, 0 taken as 1
     kd = k * dj
-    return [kd * unit[0], kd * unit[1], kd * unit[2]], dj
+    return ([kd * unit[0], kd * unit[1], kd * unit[2]], dj), None
 
 
 def _aabb_apart(lo: list[float], hi: list[float], box: Box, gap_m: float) -> bool:
@@ -186,6 +205,9 @@ class Clearance:
         self._version = -1
         self._near: tuple[Box, ...] = world.boxes
         self._key: tuple[tuple[bytes, bytes], ...] = ()  # the stick ends _near was computed for
+        # Per box (id; the world keeps its boxes): the newest stick ends a signed distance was
+        # computed at, and the least distance of the stick's points then.
+        self._apart: dict[int, tuple[list[float], list[float], float]] = {}
 
     def near_boxes(self, track: PoseTrack) -> tuple[Box, ...]:
         if track.version != self._version:
@@ -209,6 +231,8 @@ class Clearance:
         gap = self.radius_m + CLEARANCE_SLACK_M
         near = []
         reach: float | None = None
+        ref_pts: np.ndarray | None = None
+        memo = self._apart
         for box in self.world.boxes:
             if _aabb_apart(lo, hi, box, gap):
                 continue
@@ -217,10 +241,21 @@ class Clearance:
                 # interpolated ends stay within the stored ones' distance, a stick point
                 # between its ends.
                 reach = max(max(math.dist(a, a_ref), math.dist(b, b_ref)) for a, b in ends)
+            # The least distance found at earlier ends, less how far the ends moved since
+            # (1-Lipschitz), already clear by more than the gap: clear now, as computed.
+            m = memo.get(id(box))
+            if m is not None:
+                moved = max(math.dist(a_ref, m[0]), math.dist(b_ref, m[1]))
+                if m[2] - moved - reach > gap + CLEARANCE_SLACK_M:
+                    continue
+            if ref_pts is None:
                 ref = cycles[-1]
                 ref_pts = ref[1] + _S * (ref[2] - ref[1])
-            sd = _signed_distance_only(ref_pts, np.asarray(box.min_m), np.asarray(box.max_m))
-            if float(sd.min()) - reach > gap:
+            sd_min = float(
+                _signed_distance_only(ref_pts, np.asarray(box.min_m), np.asarray(box.max_m)).min()
+            )
+            memo[id(box)] = (a_ref, b_ref, sd_min)
+            if sd_min - reach > gap:
                 continue
             near.append(box)
         return tuple(near)
@@ -270,6 +305,11 @@ def make_force_source(
         return out
 
     shapes = {id(box): _BoxShape(box) for box in world.boxes}  # (the world keeps its boxes)
+    # Per world box: the stick's ends and its points' least signed distance to the box where
+    # box_contact_force last found no contact (the distance is 1-Lipschitz: a point that moved
+    # less than that distance less the radius cannot touch).
+    apart: dict[int, tuple[list[float], list[float], float]] = {}
+    gap = radius + CLEARANCE_SLACK_M
 
     def _contact_force(
         boxes: tuple[Box, ...], p_s: np.ndarray, tip: np.ndarray
@@ -278,11 +318,21 @@ def make_force_source(
         t0 = t1 = t2 = 0.0  # np.zeros(3), added to per box as numpy adds
         depth = 0.0
         found = False
+        a, b = p_s.tolist(), tip.tolist()
         for box in boxes:
-            shape = shapes.get(id(box))
+            key = id(box)
+            shape = shapes.get(key)
             if shape is None:  # (not a box of the world)
-                shape = _BoxShape(box)
-            c = box_contact_force(shape, p_s, tip, radius, k)
+                c = box_contact_force(_BoxShape(box), p_s, tip, radius, k)
+            else:
+                # Every stick point still farther from the box than the radius (it was
+                # farther by more than the ends have moved since): no contact, as computed.
+                m = apart.get(key)
+                if m is not None and m[2] - max(dist(a, m[0]), dist(b, m[1])) > gap:
+                    continue
+                c, sd = box_contact_force_sd(shape, p_s, tip, a, b, radius, k)
+                if sd is not None:
+                    apart[key] = (a, b, sd)
             if c is None:
                 continue
             f, d = c
@@ -292,11 +342,44 @@ def make_force_source(
                 found = True
         return np.array([t0, t1, t2]), depth
 
+    # Per interval index, for one track version: whether every box that may touch is clear of
+    # the stick over the whole interval by what the box's entry of ``apart`` says.
+    clear_cache: dict[int, bool] = {}
+    clear_version = [-1]
+
+    def interval_clear(boxes: tuple[Box, ...], i: int) -> bool:
+        """Whether no stick point of interval ``i`` can touch ``boxes``: each box's least
+        distance at the ends of ``apart``, less how far the interval's ends are from those
+        (the interpolated ends lie between the interval's: the farthest is at one of them),
+        clear by more than the radius. Then the force is the weight alone, as computed."""
+        if clear_version[0] != track.version:  # type: ignore[union-attr]
+            clear_version[0] = track.version  # type: ignore[union-attr]
+            clear_cache.clear()
+        out = clear_cache.get(i)
+        if out is not None:
+            return out
+        out = True
+        c = track.cycles()  # type: ignore[union-attr]
+        s0, p0 = c[i - 1][1].tolist(), c[i - 1][2].tolist()
+        s1, p1 = c[i][1].tolist(), c[i][2].tolist()
+        for box in boxes:
+            m = apart.get(id(box))
+            if m is None or id(box) not in shapes:
+                out = False
+                break
+            a, b = m[0], m[1]
+            moved = max(dist(s0, a), dist(s1, a), dist(p0, b), dist(p1, b))
+            if not m[2] - moved > gap:
+                out = False
+                break
+        clear_cache[i] = out
+        return out
+
     def source(t_s: float) -> tuple[float, float, float]:
         if track is not None and track.ready:
             boxes = clearance.near_boxes(track)
             i = track.interval(t_s)
-            if not boxes:
+            if not boxes or interval_clear(boxes, i):
                 state["depth"] = 0.0
                 if free_version[0] != track.version:
                     free_version[0] = track.version
