@@ -114,3 +114,41 @@ def test_the_model_rejects_what_it_cannot_be() -> None:
         ActuatorModel(lag_order=(3, 1, 1, 1, 1, 1))
     with pytest.raises(ValueError, match="gain"):
         ActuatorModel(gain=0.0)
+
+
+def _commanded_on_arrays(est: JointEstimator, first, then, ratio) -> None:  # type: ignore[no-untyped-def]
+    """JointEstimator.commanded as it was written on arrays (the reference of the floats)."""
+    f, t, r = (np.asarray(v, float) for v in (first, then, ratio))
+    half = est.substeps // 2
+    for cmd in [est._then] + [f] * half + [t] * (est.substeps - 1 - half):
+        est._sp = est._sp + np.clip(cmd - est._sp, -est._dv, est._dv)
+        goal = r * est._sp
+        v_old = est.velocity_rad_s
+        est._s1 = est._s1 + est._a * (goal - est._s1)
+        est._s2 = np.where(est._two, est._s2 + est._a * (est._s1 - est._s2), est._s1)
+        v_new = est.velocity_rad_s
+        est.q = est.q + 0.5 * (v_old + v_new) * est.h_s  # type: ignore[operator]
+        est._past.append(est.q.copy())  # type: ignore[union-attr]
+    est._then = t.copy()
+
+
+def test_the_model_in_floats_is_the_model_on_arrays_bit_for_bit():
+    """Random points (some past the acceleration limit, so the setpoint clips), readings and
+    ratios: the estimate and the model's state are the array computation's, bit for bit."""
+    rng = np.random.default_rng(4)
+    a = JointEstimator(MODEL, PERIOD_S, CYCLE_S, ACCEL, COUNTS)
+    b = JointEstimator(MODEL, PERIOD_S, CYCLE_S, ACCEL, COUNTS)
+    q0 = rng.normal(0.0, 1.0, 6)
+    a.restart(q0)
+    b.restart(q0)
+    for _ in range(300):
+        first, then = rng.normal(0.0, 0.6, 6), rng.normal(0.0, 0.6, 6)
+        ratio = rng.uniform(0.7, 1.0, 6)
+        a.commanded(first, then, ratio)
+        _commanded_on_arrays(b, first, then, ratio)
+        y = a.q + rng.normal(0.0, 2.0, 6) * COUNTS  # type: ignore[operator]
+        assert a.estimate(y).tobytes() == b.estimate(y).tobytes()
+        pairs = ((a._sp, b._sp), (a._s1, b._s1), (a._s2, b._s2))
+        for x, z in pairs + ((a.velocity_rad_s, b.velocity_rad_s),):
+            assert x.tobytes() == z.tobytes()
+        assert all(p.tobytes() == s.tobytes() for p, s in zip(a._past, b._past))

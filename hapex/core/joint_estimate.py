@@ -91,6 +91,9 @@ class JointEstimator:
         self._a = np.where(tau > 0.0, 1.0 - np.exp(-self.h_s / np.maximum(tau, 1e-12)), 1.0)
         self._two = np.asarray(model.lag_order) == 2
         self._dv = np.asarray(accel_rad_s2, float) * self.h_s
+        self._a_l: list[float] = self._a.tolist()
+        self._dv_l: list[float] = self._dv.tolist()
+        self._two_l: list[bool] = self._two.tolist()
         self._counts = np.asarray(counts_rad, float)
         # The age of a reading at the step's start, in sub-steps back from now.
         self._age_sub = model.reading_age_s / self.h_s
@@ -160,18 +163,34 @@ class JointEstimator:
         ``ratio``: each joint's reached/commanded velocity as the observer has it."""
         if self.q is None:
             return
-        f = np.asarray(first, float)
         t = np.asarray(then, float)
-        r = np.asarray(ratio, float)
+        f_l = np.asarray(first, float).tolist()
+        t_l = t.tolist()
+        r = np.asarray(ratio, float).tolist()
         half = self.substeps // 2
-        seq = [self._then] + [f] * half + [t] * (self.substeps - 1 - half)
+        seq = [self._then.tolist()] + [f_l] * half + [t_l] * (self.substeps - 1 - half)
+        # Per joint in plain floats: the same operations as on the arrays (np.clip is
+        # min(max(x, lo), hi) for numbers; np.where evaluates both and picks), the same numbers.
+        sp, s1, s2 = self._sp.tolist(), self._s1.tolist(), self._s2.tolist()
+        q = self.q.tolist()
+        a_l, dv_l, two_l = self._a_l, self._dv_l, self._two_l
+        h = self.h_s
+        past = self._past
+        array = np.array
         for cmd in seq:
-            self._sp = self._sp + np.clip(cmd - self._sp, -self._dv, self._dv)
-            goal = r * self._sp
-            v_old = self.velocity_rad_s
-            self._s1 = self._s1 + self._a * (goal - self._s1)
-            self._s2 = np.where(self._two, self._s2 + self._a * (self._s1 - self._s2), self._s1)
-            v_new = self.velocity_rad_s
-            self.q = self.q + 0.5 * (v_old + v_new) * self.h_s
-            self._past.append(self.q.copy())
+            for j in range(_DOF):
+                dv = dv_l[j]
+                spj = sp[j] + min(max(cmd[j] - sp[j], -dv), dv)
+                sp[j] = spj
+                two = two_l[j]
+                v_old = s2[j] if two else s1[j]
+                aj = a_l[j]
+                s1j = s1[j] + aj * (r[j] * spj - s1[j])
+                s1[j] = s1j
+                s2[j] = s2[j] + aj * (s1j - s2[j]) if two else s1j
+                v_new = s2[j] if two else s1j
+                q[j] = q[j] + 0.5 * (v_old + v_new) * h
+            past.append(array(q))
+        self._sp, self._s1, self._s2 = array(sp), array(s1), array(s2)
+        self.q = array(q)
         self._then = t.copy()
