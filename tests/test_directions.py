@@ -60,14 +60,24 @@ def small_grid() -> GridSpec:
     return GridSpec.placed((3, 3, 2), 0.06, 0.66, -0.04)
 
 
-@lru_cache(maxsize=8)
-def direction_pass(g: GridSpec, pitch_yaw: tuple[float, float]) -> Pass:
+@lru_cache(maxsize=64)
+def direction_pass_or_none(g: GridSpec, pitch_yaw: tuple[float, float]) -> Pass | None:
+    """The direction's model and reach table on ``g``; None when the arm reaches no cell
+    of it at that direction."""
     prof = profile()
     tool = prof.tool.at_orientation(pitch_yaw[0], pitch_yaw[1], 0.0)
     m = ArmModel.from_profile(replace(prof, tool=tool))
     seed = direction_seed(m, model(), g, np.asarray(prof.ready_rad))
-    assert seed is not None
-    return Pass(m, compute_reach(m, g, seed))
+    if seed is None:
+        return None
+    p = Pass(m, compute_reach(m, g, seed))
+    return p if p.reach.in_reach_count else None
+
+
+def direction_pass(g: GridSpec, pitch_yaw: tuple[float, float]) -> Pass:
+    p = direction_pass_or_none(g, pitch_yaw)
+    assert p is not None
+    return p
 
 
 def explore_by_direction(
@@ -364,3 +374,80 @@ def test_learnable_within_the_oracle_and_the_dense_bound_finds_the_shadowed_cell
     assert v.stage is Stage.PROBEABLE and v.how is not None
     d, launch = v.how
     assert launch in free and d.pitch_deg > 0.0  # from above the box
+
+
+# -- obstacle worlds of each kind on a small grid, every candidate direction of the profile ----
+
+
+def world_grid() -> GridSpec:
+    """4 wide, 3 high, 3 deep, from 0.66 m ahead and 4 cm below the base."""
+    return GridSpec.placed((4, 3, 3), 0.06, 0.66, -0.04)
+
+
+def _post(g: GridSpec, cell: Index, up_to_h: int, side_m: float = 0.03) -> Box:
+    """A thin post (leg, pillar) in the middle of a cell's column, from the ground up through
+    row ``up_to_h``."""
+    lo, hi = g.cell_bounds_m(cell)
+    cx, cy = (lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2
+    top = g.cell_bounds_m((cell[0], up_to_h, cell[2]))[1][2]
+    return Box((cx - side_m / 2, cy - side_m / 2, -0.40), (cx + side_m / 2, cy + side_m / 2, top))
+
+
+def obstacle_worlds(g: GridSpec) -> dict[str, World]:
+    """One world of each kind the issue names, every box inside the grid (or below it: the
+    space around the grid is taken as free, so nothing may stand there)."""
+    s = g.cell_size_m
+    top_lo, top_hi = g.cell_bounds_m((0, 2, 1))[0], g.cell_bounds_m((3, 2, 2))[1]
+    return {
+        # A shelf over the back two layers' top row, open underneath and at the front.
+        "overhang": World("overhang", (_box(g, [(0, 2, 1), (3, 2, 2)], below_floor=False),)),
+        # A table top over the back layers on four thin legs at its corners.
+        "table": World(
+            "table",
+            (
+                Box(tuple(top_lo), (top_hi[0], top_hi[1], top_lo[2] + s / 2)),
+                _post(g, (0, 1, 1), 1),
+                _post(g, (3, 1, 1), 1),
+                _post(g, (0, 1, 2), 1),
+                _post(g, (3, 1, 2), 1),
+            ),
+        ),
+        # A wall across the middle layer, full height, with a gap of two cells in its middle row.
+        "wall-gap": World(
+            "wall-gap",
+            (
+                _box(g, [(0, 0, 1), (3, 0, 1)]),
+                _box(g, [(0, 2, 1), (3, 2, 1)], below_floor=False),
+                _box(g, [(0, 1, 1), (0, 1, 1)]),
+                _box(g, [(3, 1, 1), (3, 1, 1)]),
+            ),
+        ),
+        # Two thin pillars standing in the grid, full height.
+        "pillars": World("pillars", (_post(g, (1, 2, 1), 2), _post(g, (2, 2, 2), 2))),
+        # Small boxes near the robot: in the nearest layer and one behind.
+        "clutter": World(
+            "clutter",
+            (
+                _box(g, [(0, 0, 0), (0, 0, 0)]),
+                _box(g, [(3, 0, 0), (3, 1, 0)]),
+                _box(g, [(1, 1, 1), (1, 1, 1)]),
+            ),
+        ),
+    }
+
+
+def profile_directions() -> list[tuple[float, float]]:
+    t = profile().tool
+    return [(t.pitch_deg, t.yaw_deg)] + [(p, y) for p, y, _r in t.extra_orientations_deg]
+
+
+@pytest.mark.parametrize("kind", ["overhang", "table", "wall-gap", "pillars", "clutter"])
+def test_obstacle_worlds_are_explored_to_the_oracle(kind: str) -> None:
+    """Every cell the oracle (the ground truth, the profile's candidate directions) could
+    classify, the run did (>= 98 %), nothing against the truth, the arm never in the world."""
+    g = world_grid()
+    world = obstacle_worlds(g)[kind]
+    dirs = [d for d in profile_directions() if direction_pass_or_none(g, d) is not None]
+    cells, _at, path = explore_by_direction(world, g, dirs)
+    _assert_complete(world, g, dirs, cells)
+    assert arm_world_contacts(model(), path, world, every=5) == []

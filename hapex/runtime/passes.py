@@ -133,8 +133,6 @@ async def _probe_what_is_left(
     this direction, from the launch cell that makes it possible (the planner picks one launch
     per cell; another may be the one that works), nearest first."""
     for _ in range(rounds):
-        if explorer.current is None:
-            return
         free = frozenset(cells.cells(CellState.FREE))
         targets = [i for i in grid.indices() if cells.is_unknown(i) and p.reach.is_in_reach(i)]
         pending = await off_loop(
@@ -153,10 +151,37 @@ async def _probe_what_is_left(
             return
         progress = False
         for t, launch in sorted(inside.items(), key=lambda tl: _manhattan(explorer, tl[1])):
-            if cells.is_unknown(t) and await explorer.probe_planned(t, launch):
+            if not cells.is_unknown(t):
+                continue
+            cur = explorer.current
+            # No way to the launch at this direction from here: in again through a cell of the
+            # near face that has one.
+            stuck = cur is None or explorer.passable_path(cur, launch) is None
+            if stuck and not await _reenter_towards(explorer, launch):
+                continue
+            if await explorer.probe_planned(t, launch):
                 progress = progress or not cells.is_unknown(t)
         if not progress:
             return
+
+
+async def _reenter_towards(explorer: Explorer, launch: Index) -> bool:
+    """Leave the grid and enter it again at the nearest-layer cell with the shortest path of
+    cells passable at this direction to ``launch``; False if there is none or it fails."""
+    entries: list[tuple[int, Index]] = []
+    for e in explorer.passable():
+        if e[2] == 0:
+            path = explorer.passable_path(e, launch)
+            if path is not None:
+                entries.append((len(path), e))
+    if not entries:
+        return False
+    if explorer.current is not None and not await explorer.leave_grid():
+        return False
+    for _n, e in sorted(entries):
+        if await explorer.enter_free(e):
+            return True
+    return False
 
 
 def _manhattan(explorer: Explorer, cell: Index) -> int:

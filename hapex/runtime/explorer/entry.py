@@ -92,21 +92,8 @@ class EntryMixin(ProbeMixin, TransitMixin):
         unenterable: list[Index] = []
         for cell in self.entry_cells():
             if self.map.is_free(cell):
-                if await self._go_to_front(cell):
-                    chk = self._precheck(self.center(cell), frozenset())
-                    if not chk.ok:
-                        self.result.refusals.append(f"entry into free {cell}: {chk.detail}")
-                        continue
-                    out = await self._line(
-                        self.center(cell), self.transit_speed_mps, MoveKind.TRANSIT
-                    )
-                    self._check_abort(out)
-                    if out.reached:
-                        self.current = cell
-                        return True
-                    why = f"{out.stop.reason.value} {out.stop.detail}" if out.stop else ""
-                    self.result.refusals.append(f"entry into {cell} stopped: {why}")
-                    await self._retract(self.front_point(cell))
+                if await self.enter_free(cell):
+                    return True
                 continue
             if not self.map.is_unknown(cell) or cell in self.deferred:
                 continue
@@ -123,6 +110,25 @@ class EntryMixin(ProbeMixin, TransitMixin):
         # The arm cannot get into the grid: say why for the cells it could not enter.
         for cell in unenterable:
             self._defer(cell, "not enterable from the front")
+        return False
+
+    async def enter_free(self, cell: Index) -> bool:
+        """From outside the grid, into the known-free nearest-layer ``cell`` through the point
+        in front of it; False (with the reason among the refusals) if that fails."""
+        if not await self._go_to_front(cell):
+            return False
+        chk = self._precheck(self.center(cell), frozenset())
+        if not chk.ok:
+            self.result.refusals.append(f"entry into free {cell}: {chk.detail}")
+            return False
+        out = await self._line(self.center(cell), self.transit_speed_mps, MoveKind.TRANSIT)
+        self._check_abort(out)
+        if out.reached:
+            self.current = cell
+            return True
+        why = f"{out.stop.reason.value} {out.stop.detail}" if out.stop else ""
+        self.result.refusals.append(f"entry into {cell} stopped: {why}")
+        await self._retract(self.front_point(cell))
         return False
 
     async def _probe_from_front(self) -> bool:

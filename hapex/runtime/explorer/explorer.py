@@ -4,6 +4,7 @@ reached its final state with its reason."""
 from __future__ import annotations
 
 import time
+from collections import deque
 
 from hapex.core.grid import CellState, Index
 from hapex.core.map import Reason
@@ -72,6 +73,48 @@ class Explorer(EntryMixin):
         self._notify("done" if self.final else "pass done")
         return self.result
 
+    def passable(self) -> frozenset[Index]:
+        """The known-free cells the tip can pass through at this direction: in reach, with
+        the reach table's pose there clear of everything not known free (computed once per
+        map change)."""
+        key = self._change_count
+        cached = getattr(self, "_passable_cache", None)
+        if cached is not None and cached[0] == key:
+            return cached[1]  # type: ignore[no-any-return]
+        scene = self.rig.scene
+        out = set()
+        for c in self.map.cells(CellState.FREE):
+            q = self.reach.q_of(c) if c in self.in_reach else None
+            if q is None:
+                continue
+            if (
+                scene is not None
+                and scene.check_open(self.rig.model.collision_capsules(q), ()).collides
+            ):
+                continue
+            out.add(c)
+        result = frozenset(out)
+        self._passable_cache = (key, result)
+        return result
+
+    def passable_path(self, start: Index, goal: Index) -> tuple[Index, ...] | None:
+        """The shortest path of face neighbours from ``start`` to ``goal`` through
+        :meth:`passable` cells (``start`` itself may be any free cell); None if there is none."""
+        ok = self.passable()
+        if goal not in ok:
+            return None
+        parent: dict[Index, Index | None] = {start: None}
+        queue = deque([start])
+        while queue:
+            cur = queue.popleft()
+            if cur == goal:
+                return path_to(parent, goal)
+            for n in self.grid.neighbours6(cur):
+                if n not in parent and n in ok:
+                    parent[n] = cur
+                    queue.append(n)
+        return None
+
     async def probe_planned(self, target: Index, launch: Index) -> bool:
         """Probe ``target`` from the free cell ``launch`` (a probe found possible at this
         direction, e.g. by :func:`hapex.core.probe_options.probeable_cells`), travelling there
@@ -79,10 +122,13 @@ class Explorer(EntryMixin):
         path to ``launch``; refusals on the way defer the target as any probe's do."""
         if self.current is None or not self.map.is_unknown(target):
             return False
-        _dist, parent = free_bfs(self.map, self.current)
-        if launch not in parent:
-            return False
-        step = Step(target=target, path=path_to(parent, launch))
+        path = self.passable_path(self.current, launch)
+        if path is None:
+            _dist, parent = free_bfs(self.map, self.current)
+            if launch not in parent:
+                return False
+            path = path_to(parent, launch)
+        step = Step(target=target, path=path)
         refused = self._rule_refusal(target, self.center(launch))
         if refused is not None:
             self._defer(target, refused)
