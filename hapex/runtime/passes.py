@@ -25,7 +25,7 @@ the explorer's single run under that rule.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, fields
 
 from hapex.core.directions import angle_deg
@@ -42,6 +42,7 @@ from hapex.core.probe_options import (
 )
 from hapex.core.reach import ReachMap
 from hapex.runtime.explorer import Explorer, ExploreResult, Observer
+from hapex.runtime.inside_turn import leave_turning, turn_inside_towards
 from hapex.runtime.offload import off_loop
 from hapex.runtime.rig import Rig
 
@@ -128,10 +129,13 @@ async def _probe_what_is_left(
     rule: ProbeRule | None,
     cache: RefusalCache,
     rounds: int = 3,
+    turn: Callable[[Index], Awaitable[bool]] | None = None,
 ) -> None:
     """After the planner at this direction has nothing left: every probe still possible at
     this direction, from the launch cell that makes it possible (the planner picks one launch
-    per cell; another may be the one that works), nearest first."""
+    per cell; another may be the one that works), nearest first. A launch no path at this
+    direction leads to is reached by re-entering the grid, or else by ``turn`` (a turn of the
+    tool inside the grid)."""
     for _ in range(rounds):
         free = frozenset(cells.cells(CellState.FREE))
         targets = [i for i in grid.indices() if cells.is_unknown(i) and p.reach.is_in_reach(i)]
@@ -157,7 +161,11 @@ async def _probe_what_is_left(
             # No way to the launch at this direction from here: in again through a cell of the
             # near face that has one.
             stuck = cur is None or explorer.passable_path(cur, launch) is None
-            if stuck and not await _reenter_towards(explorer, launch):
+            if (
+                stuck
+                and not await _reenter_towards(explorer, launch)
+                and (turn is None or not await turn(launch))
+            ):
                 continue
             if await explorer.probe_planned(t, launch):
                 progress = progress or not cells.is_unknown(t)
@@ -213,6 +221,7 @@ async def explore_passes(
     # The scene's obstacles only ever become free during a run, so a refused line stays
     # refused until a cell it hit is freed.
     cache: RefusalCache = {}
+    tables = [p.table for p in passes]
 
     def group_explorer(reach: ReachMap, reachable_later: frozenset[Index]) -> Explorer:
         """The explorer of one direction group on the shared map, under the run's rule."""
@@ -231,6 +240,21 @@ async def explore_passes(
         made.probe_rule = rule
         return made
 
+    def make_explorer(j: int) -> Explorer:
+        return group_explorer(passes[j].reach, reach_all)
+
+    def orient(j: int) -> None:
+        use_orientation(rig, passes[j].model)
+
+    def turn_towards(ex: Explorer, k: int) -> Callable[[Index], Awaitable[bool]]:
+        async def turn(launch: Index) -> bool:
+            ok, via = await turn_inside_towards(ex, tables, k, launch, orient, make_explorer)
+            if via is not None:
+                results.append(via)
+            return ok
+
+        return turn
+
     for _group in range(max_groups):
         # Up to seconds of planning with the arm at rest: off the loop on the real clock.
         k = await off_loop(
@@ -240,8 +264,13 @@ async def explore_passes(
             break
         inside = explorer is not None and explorer.current is not None
         if inside and explorer is not None and not await explorer.leave_grid():
-            explorer.result.refusals.append("could not leave the grid to turn the tool")
-            break
+            assert current is not None
+            out, via = await leave_turning(explorer, tables, current, orient, make_explorer)
+            if via is not None:
+                results.append(via)
+            if not out:
+                explorer.result.refusals.append("could not leave the grid to turn the tool")
+                break
         p = passes[k]
         use_orientation(rig, p.model)
         before = cells.unknown_count
@@ -251,9 +280,11 @@ async def explore_passes(
         on_explorer(explorer)
         try:
             results.append(await explorer.run())
-            await _probe_what_is_left(explorer, rig, grid, p, cells, rule, cache)
+            await _probe_what_is_left(
+                explorer, rig, grid, p, cells, rule, cache, turn=turn_towards(explorer, k)
+            )
         except BaseException:
-            if not results or results[-1] is not explorer.result:
+            if not any(r is explorer.result for r in results):
                 results.append(explorer.result)
             raise
         current = k

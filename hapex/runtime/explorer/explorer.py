@@ -4,10 +4,10 @@ reached its final state with its reason."""
 from __future__ import annotations
 
 import time
-from collections import deque
 
 from hapex.core.grid import CellState, Index
 from hapex.core.map import Reason
+from hapex.core.passable import passable_cells, passable_path
 from hapex.core.planners.base import Step, free_bfs, path_to
 from hapex.runtime.explorer.entry import EntryMixin
 from hapex.runtime.explorer.status import REACH_TO_REASON, ExploreResult
@@ -74,46 +74,22 @@ class Explorer(EntryMixin):
         return self.result
 
     def passable(self) -> frozenset[Index]:
-        """The known-free cells the tip can pass through at this direction: in reach, with
-        the reach table's pose there clear of everything not known free (computed once per
-        map change)."""
+        """The known-free cells the tip can pass through at this direction
+        (:func:`hapex.core.passable.passable_cells`; computed once per map change)."""
         key = self._change_count
         cached = getattr(self, "_passable_cache", None)
         if cached is not None and cached[0] == key:
             return cached[1]  # type: ignore[no-any-return]
-        scene = self.rig.scene
-        out = set()
-        for c in self.map.cells(CellState.FREE):
-            q = self.reach.q_of(c) if c in self.in_reach else None
-            if q is None:
-                continue
-            if (
-                scene is not None
-                and scene.check_open(self.rig.model.collision_capsules(q), ()).collides
-            ):
-                continue
-            out.add(c)
-        result = frozenset(out)
+        result = passable_cells(
+            self.map.cells(CellState.FREE), self.reach, self.rig.model, self.rig.scene
+        )
         self._passable_cache = (key, result)
         return result
 
     def passable_path(self, start: Index, goal: Index) -> tuple[Index, ...] | None:
         """The shortest path of face neighbours from ``start`` to ``goal`` through
         :meth:`passable` cells (``start`` itself may be any free cell); None if there is none."""
-        ok = self.passable()
-        if goal not in ok:
-            return None
-        parent: dict[Index, Index | None] = {start: None}
-        queue = deque([start])
-        while queue:
-            cur = queue.popleft()
-            if cur == goal:
-                return path_to(parent, goal)
-            for n in self.grid.neighbours6(cur):
-                if n not in parent and n in ok:
-                    parent[n] = cur
-                    queue.append(n)
-        return None
+        return passable_path(self.grid, self.passable(), start, goal)
 
     async def probe_planned(self, target: Index, launch: Index) -> bool:
         """Probe ``target`` from the free cell ``launch`` (a probe found possible at this

@@ -1,0 +1,110 @@
+"""Turning the tool inside the grid, for a probe whose launch cell is an island at its direction:
+in at another direction, through cells passable there, and the tool turned at a cell from which
+the launch is passable at the probe's direction (:func:`hapex.core.passable.plan_inside_turn`).
+
+The turn is a joint move checked the whole way against everything not known free before the
+arm moves (and one step ahead while it moves), as every reorientation is.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+from hapex.core.approach import check_joint_path
+from hapex.core.grid import CellState, Index
+from hapex.core.passable import plan_inside_turn
+from hapex.core.planners.base import Step
+from hapex.core.probe_options import DirectionTable
+from hapex.runtime.explorer import Explorer, ExploreResult
+from hapex.runtime.motion import move_joints
+
+
+async def turn_inside_towards(
+    explorer: Explorer,
+    tables: Sequence[DirectionTable],
+    k: int,
+    launch: Index,
+    orient: Callable[[int], None],
+    make_explorer: Callable[[int], Explorer],
+) -> tuple[bool, ExploreResult | None]:
+    """Bring the tip, at direction ``k`` (``explorer``'s), into a cell from which ``launch`` is
+    passable at ``k``, by a turn inside the grid. ``orient(j)`` makes direction ``j`` the rig's;
+    ``make_explorer(j)`` builds an explorer at ``j`` on the shared map. Returns (whether the tip
+    is there at ``k``, the travelling explorer's result to merge)."""
+    rig = explorer.rig
+    free = frozenset(explorer.map.cells(CellState.FREE))
+    plan = plan_inside_turn(explorer.grid, free, tables, k, launch, rig.scene)
+    if plan is None:
+        return False, None
+    if explorer.current is not None and not await explorer.leave_grid():
+        return False, None
+    orient(plan.via)
+    via = make_explorer(plan.via)
+    turned = await via.enter_free(plan.face_path[0])
+    turned = turned and await _travel(via, plan.face_path)
+    turned = turned and await _turn(via, tables[k], plan.turn_at)
+    if not turned and via.current is not None:
+        await via.leave_grid()
+    orient(k)
+    explorer.current = plan.turn_at if turned else None
+    return turned, via.result
+
+
+async def leave_turning(
+    explorer: Explorer,
+    tables: Sequence[DirectionTable],
+    k: int,
+    orient: Callable[[int], None],
+    make_explorer: Callable[[int], Explorer],
+) -> tuple[bool, ExploreResult | None]:
+    """Take the tip out of the grid when no path at direction ``k`` leads from its cell to the
+    near face: to a cell where the tool turns to another direction, and out from there at that
+    one. Returns (whether the tip is out, the explorer at the other direction's result)."""
+    rig = explorer.rig
+    if explorer.current is None:
+        return True, None
+    free = frozenset(explorer.map.cells(CellState.FREE))
+    plan = plan_inside_turn(explorer.grid, free, tables, k, explorer.current, rig.scene)
+    if plan is None:
+        return False, None
+    if not await _travel(explorer, plan.own_path):
+        return False, None
+    if not await _turn(explorer, tables[plan.via], plan.turn_at):
+        return False, None
+    orient(plan.via)
+    via = make_explorer(plan.via)
+    via.current = plan.turn_at
+    out = await _travel(via, tuple(reversed(plan.face_path))) and await via.leave_grid()
+    explorer.current = None if out else via.current
+    return out, via.result
+
+
+async def _travel(ex: Explorer, path: tuple[Index, ...]) -> bool:
+    """Along ``path`` (from the tip's cell) at ``ex``'s direction; False if refused."""
+    if len(path) < 2:
+        return True
+    return await ex._transit_to(Step(path[-1], path))
+
+
+async def _turn(ex: Explorer, to: DirectionTable, cell: Index) -> bool:
+    """Turn the tool, its tip in ``cell``, to the reach-table pose of direction ``to`` there;
+    False (the arm back where it was when it could not finish) if refused or stopped."""
+    rig = ex.rig
+    q_to = to.reach.q_of(cell)
+    assert q_to is not None
+    q_now = rig.executor.measured_q()
+    chk = check_joint_path(rig.model, rig.scene, q_now, q_to)
+    if not chk.ok:
+        ex.result.refusals.append(f"turn inside the grid at {cell}: {chk.detail}")
+        return False
+    ex._reset_latch()
+    out = await move_joints(rig.executor, q_to)
+    ex._check_abort(out)
+    if out.reached:
+        return True
+    why = f"{out.stop.reason.value} {out.stop.detail}" if out.stop else ""
+    ex.result.refusals.append(f"turn inside the grid at {cell} stopped: {why}")
+    if check_joint_path(rig.model, rig.scene, rig.executor.measured_q(), q_now).ok:
+        ex._reset_latch()
+        ex._check_abort(await move_joints(rig.executor, q_now))
+    return False

@@ -1,0 +1,94 @@
+"""Small obstacle worlds of the kinds issue 10 names, explored with every candidate direction of
+the profile on the SimClock, against the ground-truth oracle (the same directions).
+
+Each world runs the whole rig (about 20-50 s of CPU each), so the suite keeps the two whose
+cells need what plain direction groups cannot do: ``table`` (a launch under the table top that is
+an island at its probe's direction: reached at another direction, the tool turned inside the
+grid, and out again the same way) and ``clutter`` (a launch with no path at its direction from
+where the tip is: out and in again through another near-face cell). The other kinds (overhang,
+pillars, wall-gap) are measured with the same functions for BENCHMARKS 3a.
+"""
+
+from __future__ import annotations
+
+import pytest
+from simrig import model, profile
+from test_directions import _assert_complete, _box, direction_pass_or_none, explore_by_direction
+
+from hapex.core.grid import GridSpec, Index
+from hapex.core.world import Box, World
+from hapex.sim.audit import arm_world_contacts
+
+
+def world_grid() -> GridSpec:
+    """4 wide, 3 high, 3 deep, from 0.66 m ahead and 4 cm below the base."""
+    return GridSpec.placed((4, 3, 3), 0.06, 0.66, -0.04)
+
+
+def _post(g: GridSpec, cell: Index, up_to_h: int, side_m: float = 0.03) -> Box:
+    """A thin post (leg, pillar) in the middle of a cell's column, from the ground up through
+    row ``up_to_h``."""
+    lo, hi = g.cell_bounds_m(cell)
+    cx, cy = (lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2
+    top = g.cell_bounds_m((cell[0], up_to_h, cell[2]))[1][2]
+    return Box((cx - side_m / 2, cy - side_m / 2, -0.40), (cx + side_m / 2, cy + side_m / 2, top))
+
+
+def obstacle_worlds(g: GridSpec) -> dict[str, World]:
+    """One world of each kind the issue names, every box inside the grid (or below it: the
+    space around the grid is taken as free, so nothing may stand there)."""
+    s = g.cell_size_m
+    top_lo, top_hi = g.cell_bounds_m((0, 2, 1))[0], g.cell_bounds_m((3, 2, 2))[1]
+    return {
+        # A shelf over the back two layers' top row, open underneath and at the front.
+        "overhang": World("overhang", (_box(g, [(0, 2, 1), (3, 2, 2)], below_floor=False),)),
+        # A table top over the back layers on four thin legs at its corners.
+        "table": World(
+            "table",
+            (
+                Box(tuple(top_lo), (top_hi[0], top_hi[1], top_lo[2] + s / 2)),
+                _post(g, (0, 1, 1), 1),
+                _post(g, (3, 1, 1), 1),
+                _post(g, (0, 1, 2), 1),
+                _post(g, (3, 1, 2), 1),
+            ),
+        ),
+        # A wall across the middle layer, full height, with a gap of two cells in its middle row.
+        "wall-gap": World(
+            "wall-gap",
+            (
+                _box(g, [(0, 0, 1), (3, 0, 1)]),
+                _box(g, [(0, 2, 1), (3, 2, 1)], below_floor=False),
+                _box(g, [(0, 1, 1), (0, 1, 1)]),
+                _box(g, [(3, 1, 1), (3, 1, 1)]),
+            ),
+        ),
+        # Two thin pillars standing in the grid, full height.
+        "pillars": World("pillars", (_post(g, (1, 2, 1), 2), _post(g, (2, 2, 2), 2))),
+        # Small boxes near the robot: in the nearest layer and one behind.
+        "clutter": World(
+            "clutter",
+            (
+                _box(g, [(0, 0, 0), (0, 0, 0)]),
+                _box(g, [(3, 0, 0), (3, 1, 0)]),
+                _box(g, [(1, 1, 1), (1, 1, 1)]),
+            ),
+        ),
+    }
+
+
+def profile_directions() -> list[tuple[float, float]]:
+    t = profile().tool
+    return [(t.pitch_deg, t.yaw_deg)] + [(p, y) for p, y, _r in t.extra_orientations_deg]
+
+
+@pytest.mark.parametrize("kind", ["table", "clutter"])
+def test_obstacle_worlds_are_explored_to_the_oracle(kind: str) -> None:
+    """Every cell the oracle (the ground truth, the profile's candidate directions) could
+    classify, the run did (>= 98 %), nothing against the truth, the arm never in the world."""
+    g = world_grid()
+    world = obstacle_worlds(g)[kind]
+    dirs = [d for d in profile_directions() if direction_pass_or_none(g, d) is not None]
+    cells, _at, path = explore_by_direction(world, g, dirs)
+    _assert_complete(world, g, dirs, cells)
+    assert arm_world_contacts(model(), path, world, every=5) == []
