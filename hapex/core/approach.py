@@ -11,14 +11,43 @@ from __future__ import annotations
 
 import math
 from collections.abc import Collection
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import Enum
 from typing import Any
 
 import numpy as np
 
 from hapex.core.collision import CollisionScene
-from hapex.core.grid import Index
+from hapex.core.grid import GridSpec, Index
+
+# Every check made before the arm moves keeps this far (every capsule, the stick included,
+# inflated by it) from the robot body and every cell not known free; the control loop's own
+# check, one step ahead while the arm moves, keeps none. The arm ends a move anywhere within
+# the executor's end tolerance (1 mm at the tip) of its target, with the stick's axis up to
+# about 0.07 degrees off (0.5 mm at the sensor, 0.45 m behind the tip). A line planned with
+# less left than that was refused or allowed by where within that millimetre the last move
+# had ended (the stick 0.65 mm from an occupied cell on the benchmark world), and a move could
+# end with a part in a cell it was not cleared for (the tool sensor's capsule tangent to the
+# floor object's top at the end of a transit, then 0.5 mm inside it): BENCHMARKS 3a, fifth
+# session.
+PLAN_CLEARANCE_M = 0.0015
+
+
+def inflated(capsules: list[Any], clearance_m: float) -> list[Any]:
+    """``capsules`` with each radius grown by ``clearance_m`` (the same list for 0)."""
+    if clearance_m == 0.0:
+        return capsules
+    return [
+        c
+        if getattr(c.part, "value", None) == "stick"
+        else replace(c, radius_m=float(c.radius_m) + clearance_m)
+        for c in capsules
+    ]
+
+
+def planned_capsules(model: Any, q: np.ndarray, clearance_m: float = PLAN_CLEARANCE_M) -> list[Any]:
+    """The collision capsules of ``q`` as every check before a move sees them."""
+    return inflated(list(model.collision_capsules(q)), clearance_m)
 
 
 class Refusal(str, Enum):
@@ -43,6 +72,25 @@ class LineCheck:
     blocking: frozenset[Index] = frozenset()
 
 
+def planned_start(
+    model: Any, grid: GridSpec, q: np.ndarray, tolerance_m: float = 0.002
+) -> np.ndarray:
+    """``q`` moved onto the grid point its tip rests at, for checking a move from there as it
+    was planned: every move the explorer plans starts and ends on the lattice of cell centres
+    (inside the grid or, like the points in front of it, outside), and the arm ends a move
+    anywhere within its end tolerance of the target. When the tip is within ``tolerance_m`` of
+    the nearest lattice point: IK there seeded with ``q`` (the same branch, the stick's
+    direction exact); else (or without a converged IK) ``q`` itself."""
+    tip = np.asarray(model.fk_tip(q)[:3, 3], dtype=float)
+    s = grid.cell_size_m
+    o = np.asarray(grid.origin_m, dtype=float)
+    p = o + (np.floor((tip - o) / s) + 0.5) * s
+    if float(np.linalg.norm(p - tip)) > tolerance_m:
+        return np.asarray(q, dtype=float)
+    ik = model.ik_tip(p, q)
+    return np.asarray(ik.q, dtype=float) if ik.converged else np.asarray(q, dtype=float)
+
+
 def check_line(
     model: Any,
     scene: CollisionScene | None,
@@ -52,8 +100,10 @@ def check_line(
     step_m: float = 0.005,
     max_joint_step_rad: float = 0.15,
     sigma_min: float = 0.02,
+    clearance_m: float = PLAN_CLEARANCE_M,
 ) -> LineCheck:
-    """Follow the tip from where ``q_start`` puts it to ``p_to`` and check every step."""
+    """Follow the tip from where ``q_start`` puts it to ``p_to`` and check every step, each
+    capsule ``clearance_m`` clear of everything not open to it."""
     p_from = np.asarray(model.fk_tip(q_start)[:3, 3], dtype=float)
     p_to = np.asarray(p_to, dtype=float)
     dist = float(np.linalg.norm(p_to - p_from))
@@ -82,7 +132,7 @@ def check_line(
                 False, None, Refusal.SINGULARITY, f"near a singularity at {_fmt(p)}", s
             )
         if scene is not None:
-            report = scene.check_open(model.collision_capsules(ik.q), open_cells)
+            report = scene.check_open(planned_capsules(model, ik.q, clearance_m), open_cells)
             if report.collides:
                 cells = frozenset(h.obstacle for h in report.hits if isinstance(h.obstacle, tuple))
                 return LineCheck(
@@ -103,11 +153,12 @@ def check_joint_path(
     q_from: np.ndarray,
     q_to: np.ndarray,
     step_rad: float = 0.02,
+    clearance_m: float = PLAN_CLEARANCE_M,
 ) -> LineCheck:
     """Check a joint move (a reorientation) the whole way: the straight joint-space path from
     ``q_from`` to ``q_to`` (continuous joints the short way), sampled every ``step_rad`` of the
     largest joint, against the scene with nothing open (arm, tool and stick all in known-free
-    space or outside the grid)."""
+    space or outside the grid, ``clearance_m`` clear of the rest)."""
     q0 = np.asarray(q_from, dtype=float)
     delta = model.joint_delta(q0, np.asarray(q_to, dtype=float))
     n = max(1, math.ceil(float(np.max(np.abs(delta))) / step_rad))
@@ -115,7 +166,7 @@ def check_joint_path(
         s = i / n
         q = q0 + s * delta
         if scene is not None:
-            report = scene.check_open(model.collision_capsules(q), ())
+            report = scene.check_open(planned_capsules(model, q, clearance_m), ())
             if report.collides:
                 tip = model.fk_tip(q)[:3, 3]
                 return LineCheck(

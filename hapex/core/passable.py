@@ -13,7 +13,7 @@ from collections import deque
 from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass
 
-from hapex.core.approach import check_joint_path
+from hapex.core.approach import check_joint_path, planned_capsules
 from hapex.core.collision import CollisionScene
 from hapex.core.grid import GridSpec, Index
 from hapex.core.planners.base import path_to
@@ -30,10 +30,8 @@ def passable_cells(
         q = reach.q_of(c) if reach.is_in_reach(c) else None
         if q is None:
             continue
-        if scene is not None:
-            caps = model.collision_capsules(q)  # type: ignore[attr-defined]
-            if scene.check_open(caps, ()).collides:
-                continue
+        if scene is not None and scene.check_open(planned_capsules(model, q), ()).collides:
+            continue
         out.add(c)
     return frozenset(out)
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hapex.config import ToolConfig
-from hapex.core.approach import LineCheck, check_line
+from hapex.core.approach import LineCheck, check_line, planned_capsules
 from hapex.core.collision import CollisionScene
 from hapex.core.directions import probe_kind
 from hapex.core.grid import GridSpec, Index
@@ -84,10 +84,8 @@ def front_configuration(
     ik = model.ik_tip(front_point(grid, cell), q_seed)  # type: ignore[attr-defined]
     if not ik.converged:
         return None
-    if scene is not None:
-        caps = model.collision_capsules(ik.q)  # type: ignore[attr-defined]
-        if scene.check_open(caps, ()).collides:
-            return None
+    if scene is not None and scene.check_open(planned_capsules(model, ik.q), ()).collides:
+        return None
     return np.asarray(ik.q)
 
 

@@ -325,6 +325,7 @@ def _summary(
         "wall_time_s": time.perf_counter() - w0,
         "loop_wall_time_s": r.wall_time_s,  # the exploration itself (no set-up, no saving)
         "deferred_retries": r.deferred_retries,
+        "settles": r.settles,
         "firmware_truncated_cycles": rig.sim.mock.truncated_cycles if rig.sim else None,
         "firmware_truncated_moving_cycles": (
             rig.sim.mock.truncated_moving_cycles if rig.sim else None

@@ -8,7 +8,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from hapex.core.approach import LineCheck, check_line
+from hapex.core.approach import LineCheck, check_line, planned_start
 from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.map import Classification, ExplorationMap, Reason
 from hapex.core.planners.base import Planner
@@ -224,5 +224,47 @@ class ExplorerCore:
         return self.probe_rule.refusal(axis, self.center(target) - launch_m)
 
     def _precheck(self, p_to: np.ndarray, open_cells: frozenset[Index]) -> LineCheck:
+        """The line from where the arm rests to ``p_to``: refused if refused as planned, else
+        the answer along the path the arm will take (:meth:`_precheck_both`)."""
+        planned, real = self._precheck_both(p_to, open_cells)
+        return real if planned.ok and real is not None else planned
+
+    def _precheck_both(
+        self, p_to: np.ndarray, open_cells: frozenset[Index]
+    ) -> tuple[LineCheck, LineCheck | None]:
+        """The line to ``p_to`` checked twice. As planned: from the grid point the last move
+        was sent to (:func:`hapex.core.approach.planned_start`), every part but the stick
+        keeping the planning clearance, so the answer does not depend on where within its end
+        tolerance (1 mm) that move ended. Then, if that passes and the arm rests off the
+        point, from the measured joints with no clearance: the path the arm will take, as the
+        control loop's own check will see it (joint limits and jumps, and the stick, which
+        keeps no clearance, passing a cell not known free by less than the end deviation)."""
+        model, scene = self.rig.model, self.rig.scene
         q = self.rig.executor.measured_q()
-        return check_line(self.rig.model, self.rig.scene, q, p_to, open_cells)
+        q_plan = planned_start(model, self.grid, q)
+        planned = check_line(model, scene, q_plan, p_to, open_cells)
+        if not planned.ok or np.array_equal(q_plan, q):
+            return planned, None
+        return planned, check_line(model, scene, q, p_to, open_cells, clearance_m=0.0)
+
+    async def _settled_precheck(self, p_to: np.ndarray, open_cells: frozenset[Index]) -> LineCheck:
+        """:meth:`_precheck`, with one more try when the line passes as planned but not from
+        where the arm rests, a part (the stick) meeting a cell by less than the end
+        deviation: the arm settles finely on the grid point it was sent to (a jog of at most
+        a millimetre or two, its stopping point checked) and the line is checked again from
+        there. So a probe's answer is the planned line's but where the stick's margin is
+        below the fine settle's tolerance (0.5 mm)."""
+        planned, real = self._precheck_both(p_to, open_cells)
+        if not planned.ok or real is None or real.ok or not real.blocking:
+            return real if planned.ok and real is not None else planned
+        model = self.rig.model
+        point = np.asarray(
+            model.fk_tip(planned_start(model, self.grid, self.rig.executor.measured_q()))[:3, 3]
+        )
+        self.status.phase = "settle"
+        out = await self._line(point, self.probe_speed_mps, MoveKind.JOG)
+        self._check_abort(out)
+        self.result.settles += 1
+        if not out.reached:
+            return replace(real, detail=f"{real.detail} (settle on the planned start stopped)")
+        return self._precheck(p_to, open_cells)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hapex.core.approach import check_joint_path
+from hapex.core.approach import check_joint_path, planned_capsules
 from hapex.core.grid import Index
 from hapex.core.planners.base import Step, free_bfs, path_to
 from hapex.runtime.explorer.probe import ProbeMixin
@@ -35,10 +35,9 @@ class EntryMixin(ProbeMixin, TransitMixin):
         ik = self.rig.model.ik_tip(self.front_point(cell), q_seed)
         if not ik.converged:
             return None
-        if self.rig.scene is not None:
-            caps = self.rig.model.collision_capsules(ik.q)
-            if self.rig.scene.check_open(caps, ()).collides:
-                return None
+        scene = self.rig.scene
+        if scene is not None and scene.check_open(planned_capsules(self.rig.model, ik.q)).collides:
+            return None
         return ik.q
 
     def _from_center(self, index: Index) -> float:

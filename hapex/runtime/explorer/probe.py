@@ -79,7 +79,7 @@ class ProbeMixin(RetractMixin):
         if refused is not None:
             self._defer(target, refused)
             return
-        chk = self._precheck(self.center(target), frozenset({target}))
+        chk = await self._settled_precheck(self.center(target), frozenset({target}))
         if not chk.ok:
             self._defer(target, chk.detail)
             return

@@ -43,6 +43,8 @@ class ExploreResult:
     max_overtravel_m: float = 0.0
     contact_records: list[ContactFigures] = field(default_factory=list)
     deferred_retries: int = 0
+    # fine settles on a move's planned end before a line passing as planned (bookkeeping.py)
+    settles: int = 0
     refusals: list[str] = field(default_factory=list)
     stop: str | None = None
     sim_time_s: float = 0.0

@@ -28,7 +28,7 @@ class TransitMixin(RetractMixin):
             k = farthest_corner(len(corners) - 1 - i, line_ok)
             a, b = corners[i], corners[i + k]
             target = self.center(b)
-            chk = self._precheck(target, frozenset()) if k == 1 else None
+            chk = await self._settled_precheck(target, frozenset()) if k == 1 else None
             if chk is not None and not chk.ok:
                 self._defer(step.target, f"transit {a}->{b} refused: {chk.detail}")
                 return False
