@@ -214,6 +214,11 @@ class GridConfig:
     bottom_z_m: float = -0.10
     center_y_m: float = 0.0
     shape: tuple[int, int, int] = (10, 10, 6)
+    # Whether the space over the grid's top face (and over its near edge) is known free, so
+    # that a top-row cell may be probed downwards from the point above it. Off by default:
+    # only the front is known free (the thesis: the robot came from there); something may
+    # stand above a grid smaller than its world.
+    above_known_free: bool = False
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.cell_size_m) and self.cell_size_m > 0.0):

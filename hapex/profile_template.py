@@ -84,6 +84,9 @@ KEY_DOCS: dict[tuple[str, str], str] = {
     ("grid", "bottom_z_m"): "the grid's bottom face, metres above (> 0) or below the base",
     ("grid", "center_y_m"): "the grid's centre across its width, metres (> 0: left)",
     ("grid", "shape"): "[width, height, depth] in cells (--grid WxHxD overrides it)",
+    ("grid", "above_known_free"): (
+        "true: the space over the grid is known free (top-row cells probed from above)"
+    ),
     ("motion", "probe_speed_mps"): "speed into unknown cells, m/s (at most 0.20)",
     ("motion", "transit_speed_mps"): "speed through known-free space, m/s (at most 0.20)",
     ("motion", "max_accel_mps2"): "Cartesian acceleration, m/s^2 (at most 0.64)",

@@ -81,10 +81,11 @@ def direction_pass(g: GridSpec, pitch_yaw: tuple[float, float]) -> Pass:
 
 
 def explore_by_direction(
-    world: World, g: GridSpec, dirs: list[tuple[float, float]]
+    world: World, g: GridSpec, dirs: list[tuple[float, float]], rule: ProbeRule | None = None
 ) -> tuple[ExplorationMap, dict[Index, tuple[float, float]], list[np.ndarray]]:
-    """Explore ``world`` with the given candidate directions; return the map, the direction
-    each cell was classified at, and the true joint path."""
+    """Explore ``world`` with the given candidate directions (and ``rule``, the profile's by
+    default); return the map, the direction each cell was classified at, and the true joint
+    path."""
     rig, clock = make_rig(world, g)
     passes = [direction_pass(g, d) for d in dirs]
     cells = ExplorationMap(g)
@@ -108,7 +109,7 @@ def explore_by_direction(
                 journal,
                 None,
                 True,
-                rule=probe_rule(profile()),
+                rule=rule or probe_rule(profile()),
             )
 
     clock.run(main())
@@ -162,16 +163,20 @@ def test_a_cell_under_an_overhang_is_reached_from_the_side() -> None:
 
 
 def _assert_complete(
-    world: World, g: GridSpec, dirs: list[tuple[float, float]], cells: ExplorationMap
+    world: World,
+    g: GridSpec,
+    dirs: list[tuple[float, float]],
+    cells: ExplorationMap,
+    rule: ProbeRule | None = None,
 ) -> None:
-    """Everything the oracle (ground truth, the same directions) could classify, the run did,
-    and nothing against the truth; what is left is blocked with a reason."""
+    """Everything the oracle (ground truth, the same directions and rule) could classify, the
+    run did, and nothing against the truth; what is left is blocked with a reason."""
     prof = profile()
     truth = oracle(
         g,
         world,
         [direction_pass(g, d).table for d in dirs],
-        probe_rule(prof),
+        rule or probe_rule(prof),
         prof.body.min_m,
         prof.body.max_m,
         model().body_exempt_capsules(),

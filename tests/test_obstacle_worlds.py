@@ -1,22 +1,34 @@
 """Small obstacle worlds of the kinds issue 10 names, explored with every candidate direction of
 the profile on the SimClock, against the ground-truth oracle (the same directions).
 
-Each world runs the whole rig (about 20-50 s of CPU each), so the suite keeps the two whose
+Each world runs the whole rig (about 20-50 s of CPU each), so the suite keeps the three whose
 cells need what plain direction groups cannot do: ``table`` (a launch under the table top that is
 an island at its probe's direction: reached at another direction, the tool turned inside the
-grid, and out again the same way) and ``clutter`` (a launch with no path at its direction from
-where the tip is: out and in again through another near-face cell). The other kinds (overhang,
-pillars, wall-gap) are measured with the same functions for BENCHMARKS 3a.
+grid, and out again the same way), ``clutter`` (a launch with no path at its direction from
+where the tip is: out and in again through another near-face cell) and ``wall-gap`` (the top
+row behind the wall: probed from above the grid, the rest of that row from those cells). The
+other kinds (overhang, pillars) are measured with the same functions for BENCHMARKS 3a.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 from simrig import model, profile
-from test_directions import _assert_complete, _box, direction_pass_or_none, explore_by_direction
+from test_directions import (
+    _assert_complete,
+    _box,
+    direction_pass,
+    direction_pass_or_none,
+    explore_by_direction,
+)
 
 from hapex.core.grid import GridSpec, Index
+from hapex.core.oracle import learnable
+from hapex.core.probe_options import ProbeRule
 from hapex.core.world import Box, World
+from hapex.runtime.direction_setup import probe_rule
 from hapex.sim.audit import arm_world_contacts
 
 
@@ -82,13 +94,40 @@ def profile_directions() -> list[tuple[float, float]]:
     return [(t.pitch_deg, t.yaw_deg)] + [(p, y) for p, y, _r in t.extra_orientations_deg]
 
 
-@pytest.mark.parametrize("kind", ["table", "clutter"])
+def world_rule() -> ProbeRule:
+    """The profile's probe rule with the space over the grid known free (``[grid]
+    above_known_free``), which these worlds make true: nothing stands outside their grid."""
+    return replace(probe_rule(profile()), from_above=True)
+
+
+@pytest.mark.parametrize("kind", ["table", "clutter", "wall-gap"])
 def test_obstacle_worlds_are_explored_to_the_oracle(kind: str) -> None:
     """Every cell the oracle (the ground truth, the profile's candidate directions) could
     classify, the run did (>= 98 %), nothing against the truth, the arm never in the world."""
     g = world_grid()
     world = obstacle_worlds(g)[kind]
     dirs = [d for d in profile_directions() if direction_pass_or_none(g, d) is not None]
-    cells, _at, path = explore_by_direction(world, g, dirs)
-    _assert_complete(world, g, dirs, cells)
+    cells, _at, path = explore_by_direction(world, g, dirs, world_rule())
+    _assert_complete(world, g, dirs, cells, world_rule())
     assert arm_world_contacts(model(), path, world, every=5) == []
+
+
+def test_the_top_row_behind_a_wall_is_learnable_only_with_the_space_above_known_free() -> None:
+    """The wall-gap world's top row behind the wall, (0..3, 2, 2): the full-knowledge oracle
+    probes each from its neighbour in the row; from nothing known, no probe from inside the
+    grid learns one first. With ``above_known_free`` they are probed from above; without it
+    (every shipped profile) they are not probe-able from there at all."""
+    g = world_grid()
+    world = obstacle_worlds(g)["wall-gap"]
+    dirs = [d for d in profile_directions() if direction_pass_or_none(g, d) is not None]
+    prof = profile()
+    tables = [direction_pass(g, d).table for d in dirs]
+    body = (prof.body.min_m, prof.body.max_m, model().body_exempt_capsules())
+    top_row = {(w, 2, 2) for w in range(4)}
+    closed = learnable(g, world, tables, probe_rule(prof), *body)
+    opened = learnable(g, world, tables, world_rule(), *body)
+    assert not top_row & closed.probeable
+    assert top_row <= opened.probeable
+    assert closed.probeable <= opened.probeable
+    assert any(launch is not None and launch[1] == 3 for _k, launch in opened.how.values())
+    assert all(launch is None or launch[1] < 3 for _k, launch in closed.how.values())

@@ -64,6 +64,19 @@ __all__ = [
 ]
 
 
+def above_known_free_note(profile: Profile) -> str:
+    """What the explorer takes as known free outside the grid (``[grid] above_known_free``)."""
+    if profile.grid.above_known_free:
+        return (
+            "above_known_free=true: the space over the grid is taken as known free; "
+            "top-row cells may be probed from above"
+        )
+    return (
+        "above_known_free=false: only the space in front of the grid is known free; "
+        "a top-row cell no probe from inside reaches stays blocked"
+    )
+
+
 def check_profile(profile: Profile) -> list[Finding]:
     d = profile.drivers
     where = f" ({profile.source})" if profile.source else ""
@@ -85,6 +98,7 @@ def check_profile(profile: Profile) -> list[Finding]:
     return [
         Finding("profile", Status.INFO, f"{text}; world {profile.world}"),
         Finding("profile", Status.INFO, f"  [drivers] {drivers}"),
+        Finding("profile", Status.INFO, f"  [grid] {above_known_free_note(profile)}"),
         *(
             Finding("profile", Status.WARNING, note, "", f"`{check}` suggests a ready pose")
             for note in advisories(profile)

@@ -6,8 +6,9 @@ obstacles. A cell is **probe-able** when, at some candidate direction, a probe o
 (:func:`hapex.core.probe_options.find_probe`: IK at that direction, the probe rule, the straight
 probe line with the arm, tool and stick clear of the true obstacles, only the target open to the
 stick) from a truly free cell the tip can get to (connected through truly free cells to the
-near face), or from the front for a nearest-layer cell. The run's **completeness** is the share
-of probe-able cells it classified (free or occupied); the cells it missed are listed.
+near face), or from outside the grid (in front of a nearest-layer cell, above a top-row one).
+The run's **completeness** is the share of probe-able cells it classified (free or occupied);
+the cells it missed are listed.
 
 Full knowledge lets the oracle launch from, and pass the stick and arm through, truly free cells
 no probe can ever classify. :func:`learnable` is the same test with only the knowledge probing

@@ -39,7 +39,7 @@ from hapex.core.collision import CollisionScene
 from hapex.core.directions import Direction
 from hapex.core.grid import GridSpec, Index
 from hapex.core.kinematics import Capsule, Part
-from hapex.core.probe_options import ProbeRule, front_point
+from hapex.core.probe_options import ProbeRule, above_launch, above_point, front_point
 from hapex.core.reach import ReachReason, ReachSettings, solve_cell
 
 
@@ -174,12 +174,16 @@ def dense_verdicts(
     ]
 
 
-def _launches(grid: GridSpec, free: frozenset[Index], t: Index) -> list[tuple[Index | None, Any]]:
+def _launches(
+    grid: GridSpec, free: frozenset[Index], t: Index, from_above: bool
+) -> list[tuple[Index | None, Any]]:
     out: list[tuple[Index | None, Any]] = [
         (n, np.asarray(grid.center_m(n), float)) for n in grid.neighbours6(t) if n in free
     ]
     if t[2] == 0:
         out.append((None, front_point(grid, t)))
+    if from_above and t[1] == grid.shape[1] - 1:
+        out.append((above_launch(grid, t), above_point(grid, t)))
     return out
 
 
@@ -203,7 +207,7 @@ def _verdict(
         R = d.rotation()
         z = R[:, 2]
         at = _AtRotation(model, R)
-        for n, p_n in _launches(grid, free, t):
+        for n, p_n in _launches(grid, free, t, rule.from_above):
             stage, why, _q = _pair(at, scene, t, n, p_n, center, z, rule, tool, seeds, seeds_at,
                                    randoms)  # fmt: skip
             pairs[stage] = pairs.get(stage, 0) + 1
@@ -249,7 +253,7 @@ def _pair(
         return Stage.RULE, "", None
     if not _tool_fits(scene, t, p_n, center, z, tool):
         return Stage.TOOL, "", None
-    key = n if n is not None else t
+    key = n if n is not None and n in (seeds_at or {}) else t
     candidates = list((seeds_at or {}).get(key, [])) + list(seeds) + randoms
     best, detail = Stage.NO_IK, ""
     settings = ReachSettings()

@@ -2,10 +2,11 @@
 could be done", and (with the world's ground truth instead of the map) the oracle.
 
 A probe of ``target`` at one direction (its :class:`ArmModel` and reach table) launches either
-from a known-free face neighbour in reach, or, for a nearest-layer cell, from the free point in
-front of it outside the grid. It is possible when the probe rule allows its step
-(:mod:`hapex.core.directions`) and the straight line passes :func:`check_line` against the scene
-with only the target open to the stick. Pure and synchronous.
+from a known-free face neighbour in reach, or from a point outside the grid (taken as known
+free): in front of a nearest-layer cell, or, where the profile says the space over the grid is
+known free (``ProbeRule.from_above``), above a top-row cell. It is possible when the probe
+rule allows its step (:mod:`hapex.core.directions`) and the straight line passes
+:func:`check_line` against the scene with only the target open to the stick. Pure and synchronous.
 """
 
 from __future__ import annotations
@@ -30,6 +31,9 @@ class ProbeRule:
 
     lateral_min_deg: float = 40.0
     axial_max_deg: float = 10.0
+    # Probes of top-row cells from the point above them, outside the grid: only where the
+    # profile says the space over the grid is known free (``[grid] above_known_free``).
+    from_above: bool = False
 
     def allows(self, axis: np.ndarray, step: np.ndarray) -> bool:
         return probe_kind(axis, step, self.lateral_min_deg, self.axial_max_deg) is not None
@@ -46,10 +50,11 @@ class ProbeRule:
         )
 
 
-def tool_rule(tool: ToolConfig) -> ProbeRule:
+def tool_rule(tool: ToolConfig, above_known_free: bool = False) -> ProbeRule:
     """The probe rule of a profile's ``[tool]`` (``probe_lateral_min_deg``,
-    ``probe_axial_max_deg``): the one every explorer applies unless told otherwise."""
-    return ProbeRule(tool.probe_lateral_min_deg, tool.probe_axial_max_deg)
+    ``probe_axial_max_deg``) and its ``[grid] above_known_free``: the one every explorer
+    applies unless told otherwise."""
+    return ProbeRule(tool.probe_lateral_min_deg, tool.probe_axial_max_deg, above_known_free)
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,14 +79,37 @@ def front_point(grid: GridSpec, index: Index) -> np.ndarray:
     return np.asarray(grid.center_m(index), dtype=float) - np.array([grid.cell_size_m, 0.0, 0.0])
 
 
+def above_launch(grid: GridSpec, index: Index) -> Index:
+    """The launch of a probe from above a top-row cell: the index one row over the grid."""
+    return (index[0], grid.shape[1], index[2])
+
+
+def is_above(grid: GridSpec, launch: Index | None) -> bool:
+    """Whether ``launch`` is a launch from above the grid (:func:`above_launch`)."""
+    return launch is not None and launch[1] == grid.shape[1]
+
+
+def above_point(grid: GridSpec, index: Index) -> np.ndarray:
+    """The point above a top-row cell, outside the grid (known free)."""
+    return np.asarray(grid.center_m(index), dtype=float) + np.array([0.0, 0.0, grid.cell_size_m])
+
+
 def front_configuration(
     model: object, scene: CollisionScene | None, grid: GridSpec, reach: ReachMap, cell: Index
 ) -> np.ndarray | None:
     """An arm configuration with the tip in front of ``cell`` that collides with nothing."""
+    return outside_configuration(model, scene, reach, cell, front_point(grid, cell))
+
+
+def outside_configuration(
+    model: object, scene: CollisionScene | None, reach: ReachMap, cell: Index, point: np.ndarray
+) -> np.ndarray | None:
+    """An arm configuration with the tip at ``point`` outside the grid next to ``cell`` (IK
+    from the reach table's pose of ``cell``) that collides with nothing."""
     q_seed = reach.q_of(cell)
     if q_seed is None:
         return None
-    ik = model.ik_tip(front_point(grid, cell), q_seed)  # type: ignore[attr-defined]
+    ik = model.ik_tip(point, q_seed)  # type: ignore[attr-defined]
     if not ik.converged:
         return None
     if scene is not None and scene.check_open(planned_capsules(model, ik.q), ()).collides:
@@ -122,7 +150,9 @@ def find_probe(
     cache: RefusalCache | None = None,
 ) -> Index | None | bool:
     """A launch for a safe probe of ``target`` at this direction: a free neighbour's index,
-    None for the front point, or False when there is none. ``cache`` (one per scene whose
+    None for the front point, :func:`above_launch` for the point above a top-row cell (where
+    ``rule.from_above``; both outside the grid, known free; ``front=False`` leaves them out),
+    or False when there is none. ``cache`` (one per scene whose
     obstacles only ever become free) skips lines refused before that are refused still."""
     tag = id(table.reach)
     reach = table.reach
@@ -144,15 +174,24 @@ def find_probe(
 
         if _line_ok(cache, (tag, target, n), free, line):
             return n
-    if front and target[2] == 0 and rule.allows(axis, np.array([1.0, 0.0, 0.0])):
-        q_front = front_configuration(table.model, scene, grid, reach, target)
-        if q_front is not None:
+    outside: list[tuple[Index | None, np.ndarray, np.ndarray]] = []
+    if front and target[2] == 0:
+        outside.append((None, front_point(grid, target), np.array([1.0, 0.0, 0.0])))
+    if front and rule.from_above and target[1] == grid.shape[1] - 1:
+        up = above_launch(grid, target)
+        outside.append((up, above_point(grid, target), np.array([0.0, 0.0, -1.0])))
+    for launch, point, step in outside:
+        if not rule.allows(axis, step):
+            continue
+        q_out = outside_configuration(table.model, scene, reach, target, point)
+        if q_out is None:
+            continue
 
-            def front_line(q: np.ndarray = q_front) -> LineCheck:
-                return check_line(table.model, scene, q, center, frozenset({target}))
+        def outside_line(q: np.ndarray = q_out) -> LineCheck:
+            return check_line(table.model, scene, q, center, frozenset({target}))
 
-            if _line_ok(cache, (tag, target, None), free, front_line):
-                return None
+        if _line_ok(cache, (tag, target, launch), free, outside_line):
+            return launch
     return False
 
 

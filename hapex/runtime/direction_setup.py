@@ -18,7 +18,7 @@ from hapex.runtime.passes import Pass
 
 
 def probe_rule(profile: Profile) -> ProbeRule:
-    return tool_rule(profile.tool)
+    return tool_rule(profile.tool, profile.grid.above_known_free)
 
 
 def _turn(

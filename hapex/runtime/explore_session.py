@@ -130,6 +130,9 @@ def explore_outcome(req: ExploreRequest, console: Console) -> ExploreOutcome:
         "seed": req.seed,
         "world": world.name,
         "profile": profile.name,
+        # Outside the grid only the front is known free, unless the profile says the space
+        # over the grid is too (probes of top-row cells from above).
+        "above_known_free": profile.grid.above_known_free,
     }
     if req.dry_run:
         arm_report: dict[str, Any] = {}

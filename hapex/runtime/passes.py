@@ -37,6 +37,7 @@ from hapex.core.probe_options import (
     DirectionTable,
     ProbeRule,
     RefusalCache,
+    is_above,
     probeable_cells,
     tool_rule,
 )
@@ -157,6 +158,10 @@ async def _probe_what_is_left(
         for t, launch in sorted(inside.items(), key=lambda tl: _manhattan(explorer, tl[1])):
             if not cells.is_unknown(t):
                 continue
+            if is_above(grid, launch):
+                if await explorer.probe_from_above(t):
+                    progress = progress or not cells.is_unknown(t)
+                continue
             cur = explorer.current
             # No way to the launch at this direction from here: in again through a cell of the
             # near face that has one.
@@ -212,7 +217,8 @@ async def explore_passes(
 ) -> ExploreResult:
     """Explore in groups by direction on the shared map; return the merged result (map
     complete). ``rule``: the probe rule, the profile's (:func:`tool_rule`) by default."""
-    rule = rule if rule is not None else tool_rule(rig.profile.tool)
+    if rule is None:
+        rule = tool_rule(rig.profile.tool, rig.profile.grid.above_known_free)
     results: list[ExploreResult] = []
     reach_all = frozenset().union(*(p.in_reach for p in passes))
     explorer: Explorer | None = None
@@ -274,7 +280,8 @@ async def explore_passes(
         p = passes[k]
         use_orientation(rig, p.model)
         before = cells.unknown_count
-        explorer = group_explorer(p.reach, reach_all)
+        explorer = make_explorer(k)
+        explorer.announce_pass_done = False
         explorer.enter_mid_face = results != []
         explorer.status.phase = f"direction {k + 1} of {len(passes)}"
         on_explorer(explorer)
@@ -283,6 +290,7 @@ async def explore_passes(
             await _probe_what_is_left(
                 explorer, rig, grid, p, cells, rule, cache, turn=turn_towards(explorer, k)
             )
+            explorer._notify("pass done")
         except BaseException:
             if not any(r is explorer.result for r in results):
                 results.append(explorer.result)

@@ -24,6 +24,7 @@ The modules, one concern each:
 - ``bookkeeping``: the explorer's state, the map and scene, the latch, contacts, deferrals;
 - ``retract``, ``transit``, ``probe``: the three kinds of move;
 - ``entry``: entering the grid from the front and leaving it;
+- ``above``: probes of top-row cells from above the grid;
 - ``explorer``: the run loop and the final states.
 """
 

@@ -55,7 +55,9 @@ class ExplorerCore:
         self.enter_mid_face = False
         # The thesis's probe rule (lateral >= 40 deg off the stick, axial along it), from the
         # profile's [tool], in every explorer; None (set explicitly) makes any probe.
-        self.probe_rule: ProbeRule | None = tool_rule(rig.profile.tool)
+        self.probe_rule: ProbeRule | None = tool_rule(
+            rig.profile.tool, rig.profile.grid.above_known_free
+        )
         self.planner = planner
         self.reach = reach
         self.map = cells or ExplorationMap(grid)

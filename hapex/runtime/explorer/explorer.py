@@ -9,11 +9,15 @@ from hapex.core.grid import CellState, Index
 from hapex.core.map import Reason
 from hapex.core.passable import passable_cells, passable_path
 from hapex.core.planners.base import Step, free_bfs, path_to
-from hapex.runtime.explorer.entry import EntryMixin
+from hapex.runtime.explorer.above import AboveMixin
 from hapex.runtime.explorer.status import REACH_TO_REASON, ExploreResult
 
 
-class Explorer(EntryMixin):
+class Explorer(AboveMixin):
+    # A run that is not the last announces "pass done" at its end, unless its caller does it
+    # once the caller's own probes at that direction are made too.
+    announce_pass_done = True
+
     def classify_unreachable(self) -> None:
         for idx in self.grid.indices():
             if idx in self.in_reach or not self.map.is_unknown(idx):
@@ -70,7 +74,8 @@ class Explorer(EntryMixin):
         self.result.wall_time_s = time.perf_counter() - w0
         self.result.tool_path_m = self.rig.executor.tool_path_m
         self.status.phase = "done"
-        self._notify("done" if self.final else "pass done")
+        if self.final or self.announce_pass_done:
+            self._notify("done" if self.final else "pass done")
         return self.result
 
     def passable(self) -> frozenset[Index]:
