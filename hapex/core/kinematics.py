@@ -152,6 +152,7 @@ class ArmModel:
         )
         self._q_cached: np.ndarray | None = None
         self._q_key = b""  # the bytes of _q_cached (the fast equality test)
+        self._q_values: list[float] | None = None  # its values (the test of equal values)
 
         tool = profile.tool
         self._R_explore = (
@@ -229,13 +230,14 @@ class ArmModel:
         key = q.tobytes()
         if key == self._q_key:
             return
-        cached = self._q_cached
-        if cached is not None and bool((cached == q).all()):  # equal values (0.0 and -0.0)
+        values = q.tolist()
+        if values == self._q_values:  # equal values (0.0 and -0.0; as numpy's ==, nan unequal)
             return
         pin.computeJointJacobians(self._model, self._data, q)
         pin.updateFramePlacements(self._model, self._data)
         self._q_cached = q.copy()
         self._q_key = key
+        self._q_values = values
 
     def _pose(self, frame_id: int, q: np.ndarray) -> np.ndarray:
         q = self._check_q(q)
@@ -285,8 +287,8 @@ class ArmModel:
         ends = np.einsum("nij,nkj->nki", H, self._capsule_ends_link)  # (n, 2, 4)
         a_m, b_m = ends[:, 0, :3], ends[:, 1, :3]
         return [
-            _capsule(s.name, s.part, a_m[i], b_m[i], s.radius_m)
-            for i, s in enumerate(self._capsules)
+            _capsule(s.name, s.part, a, b, s.radius_m)
+            for s, a, b in zip(self._capsules, a_m, b_m)  # (rows: a_m[i], b_m[i])
         ]
 
     def body_exempt_capsules(self) -> tuple[str, ...]:
