@@ -152,3 +152,52 @@ def test_the_loop_thread_is_real_time_while_a_move_runs_and_normal_at_rest():
     assert len(seen["moving"]) > 10
     want = os.SCHED_FIFO if clock.scheduling.realtime else os.SCHED_OTHER
     assert set(seen["moving"]) == {want}
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_getscheduler"), reason="Linux scheduling policies")
+@pytest.mark.parametrize("realtime", [True, False])
+def test_helper_threads_run_below_the_loop_where_the_run_is_real_time(tmp_path, realtime):
+    """The journal writer and the live display's redraw thread share the interpreter's lock
+    with the loop: where the run may use ``SCHED_FIFO`` they take it at the helper priority
+    (no ordinary process preempts them while they hold the lock), never the loop's; where it
+    may not, the normal policy."""
+    import io
+
+    from rich.console import Console
+    from rich.text import Text
+
+    from hapex.runtime.realtime import HELPER_PRIORITY, LOOP_PRIORITY, probe
+    from hapex.ui.refresh import live_display
+
+    got = probe()
+    run_sched = got if realtime else Scheduling(False, "normal", detail="HAPEX_REALTIME=0")
+    known: list[Scheduling | None] = [None]  # what the run knows: nothing until it starts
+    want = (os.SCHED_FIFO, HELPER_PRIORITY) if run_sched.realtime else (os.SCHED_OTHER, 0)
+
+    def policy_of(native_id: int) -> tuple[int, int]:
+        return os.sched_getscheduler(native_id), os.sched_getparam(native_id).sched_priority
+
+    writer = JournalWriter(mapio.Journal(tmp_path / mapio.JOURNAL_FILE, GRID), lambda: known[0])
+    writer.append(Classification((0, 0, 0), CellState.FREE))  # before the run knows: normal
+    known[0] = run_sched
+    writer.append(Classification((1, 0, 0), CellState.FREE))
+    deadline = 0
+    while writer.written < 2 and deadline < 200:
+        threading.Event().wait(0.01)
+        deadline += 1
+    assert writer.written == 2
+    assert policy_of(writer._thread.native_id) == want  # type: ignore[arg-type]
+    writer.close()
+
+    seen: list[tuple[int, int]] = []
+
+    def render() -> Text:
+        seen.append((os.sched_getscheduler(0), os.sched_getparam(0).sched_priority))
+        return Text("x")
+
+    console = Console(file=io.StringIO(), force_terminal=True, width=40)
+    with live_display(render, console, 50.0, lambda: run_sched):
+        while len([s for s in seen if s == want]) < 3 and len(seen) < 500:
+            threading.Event().wait(0.01)
+    assert seen.count(want) >= 3, seen[-5:]
+    assert all(prio != LOOP_PRIORITY for _, prio in seen)

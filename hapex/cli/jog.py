@@ -12,13 +12,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 import typer
 from rich.console import Console, Group
-from rich.live import Live
 from rich.panel import Panel
 from rich.table import Table
 from rich.text import Text
 
 from hapex.cli.options import load_profile
 from hapex.errors import UserError
+from hapex.ui.refresh import live_display
 
 if TYPE_CHECKING:
     from hapex.runtime.jog_session import Jogger
@@ -149,7 +149,8 @@ async def _interactive(jogger: Jogger, console: Console) -> None:
         return jog_panel(jogger)
 
     try:
-        with Live(get_renderable=screen, console=console, refresh_per_second=8):
+        scheduling = lambda: getattr(jogger.rig.clock, "scheduling", None)  # noqa: E731
+        with live_display(screen, console, 8.0, scheduling):
             while not jogger.quit_requested():
                 try:
                     ch = await asyncio.wait_for(keys.get(), timeout=0.1)

@@ -180,7 +180,11 @@ def explore_outcome(req: ExploreRequest, console: Console) -> ExploreOutcome:
         run.log(f"resumed with {grid.cell_count - cells.unknown_count} classified cells")
     disk_journal = mapio.Journal(Path(out) / mapio.JOURNAL_FILE, grid)
     # On the real clock the fsyncs run on a writer thread, off the control loop's.
-    journal = disk_journal if clock.simulated else JournalWriter(disk_journal)
+    journal = (
+        disk_journal
+        if clock.simulated
+        else JournalWriter(disk_journal, lambda: getattr(clock, "scheduling", None))
+    )
     name = f"explore {Path(out).name}"
     recorder = RecorderSlot(
         (lambda: start_recorder(Path(out), rig, grid, name, run.log, req.resume, cells))
@@ -188,7 +192,9 @@ def explore_outcome(req: ExploreRequest, console: Console) -> ExploreOutcome:
         else None
     )
     record_cell = _both(journal.append, recorder.cell)
-    view = LiveView(console, verbose=req.verbose)
+    view = LiveView(
+        console, verbose=req.verbose, scheduling=lambda: getattr(clock, "scheduling", None)
+    )
     event_log = EventLog(run.log)
     console.print(
         f"hapex explore: {grid.format_shape()} grid ({grid.cell_count} cells, {len(passes)} "

@@ -16,6 +16,7 @@ import threading
 
 from hapex.core.map import Classification
 from hapex.mapio import Journal
+from hapex.runtime.realtime import SchedulingSource, helper_policy
 
 _STOP = object()
 
@@ -23,8 +24,12 @@ _STOP = object()
 class JournalWriter:
     """Appends to ``journal`` from a writer thread; same ``append``/``close`` as the journal."""
 
-    def __init__(self, journal: Journal) -> None:
+    def __init__(self, journal: Journal, scheduling: SchedulingSource | None = None) -> None:
         self.journal = journal
+        # Real time below the loop where the run has it (hapex.runtime.realtime.helper_policy);
+        # asked at each change until the run knows it (the clock finds it when it starts).
+        self._scheduling = scheduling
+        self.realtime = False
         self._queue: queue.SimpleQueue[object] = queue.SimpleQueue()
         self.error: BaseException | None = None
         self.written = 0
@@ -39,6 +44,11 @@ class JournalWriter:
     def _run(self) -> None:
         while True:
             item = self._queue.get()
+            if self._scheduling is not None:
+                got = self._scheduling()
+                if got is not None:
+                    self.realtime = helper_policy(got)
+                    self._scheduling = None
             if item is _STOP:
                 return
             if self.error is not None:

@@ -27,6 +27,7 @@ from hapex.errors import UserError
 from hapex.runtime.contact_figures import CONTACTS_FILE
 from hapex.runtime.direction_setup import direction_passes
 from hapex.runtime.explorer import ExploreAborted
+from hapex.runtime.journal_writer import JournalWriter
 from hapex.runtime.probe_directions import DirectionalProber
 from hapex.runtime.prober import ProbeAnswer
 from hapex.runtime.recording.recorder import RecorderSlot, start_recorder
@@ -119,8 +120,14 @@ def run_probe(req: ProbeRequest, console: Console) -> dict[str, Any]:
     known0 = grid.cell_count - cells.unknown_count
     args = {k: str(v) for k, v in req.__dict__.items() if k != "profile"}
     run = RunFolder(out, "probe", profile, args)
-    journal = mapio.Journal(out / mapio.JOURNAL_FILE, grid)
-    journal.extend(ch for ch in cells.history())
+    disk_journal = mapio.Journal(out / mapio.JOURNAL_FILE, grid)
+    disk_journal.extend(ch for ch in cells.history())
+    # On the real clock the fsyncs run on a writer thread, off the control loop's (as explore).
+    journal = (
+        disk_journal
+        if clock.simulated
+        else JournalWriter(disk_journal, lambda: getattr(clock, "scheduling", None))
+    )
     recorder = RecorderSlot(
         (lambda: start_recorder(out, rig, grid, f"probe {out.name}", run.log, False, cells))
         if req.record
@@ -131,7 +138,7 @@ def run_probe(req: ProbeRequest, console: Console) -> dict[str, Any]:
         journal.append(change)
         recorder.cell(change)
 
-    view = LiveView(console)
+    view = LiveView(console, scheduling=lambda: getattr(clock, "scheduling", None))
     prober = DirectionalProber(
         rig, grid, passes, cells, journal=record_cell, observer=view.update,
         lookahead_levels=req.lookahead_levels,

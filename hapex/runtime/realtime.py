@@ -17,19 +17,30 @@ machine, which a FIFO thread of equal priority does not preempt (measured: with 
 runs on two cores, steps 36-98 ms late in the runs that were moving while another planned), and
 a long one would run into the kernel's real-time throttling.
 
+The run's helper threads that take the interpreter's lock while the arm moves (the journal
+writer, the recorder, the live view's refresh) run under ``SCHED_FIFO`` at
+:data:`HELPER_PRIORITY`, below the loop, where the run may use the policy
+(:func:`helper_policy`). Under the normal policy such a thread can be preempted by any ordinary
+process while it holds the lock, and the waking loop then waits for the lock until the kernel
+gives that thread a core again: a priority inversion the loop's own policy cannot break. At
+priority 1 no ordinary process preempts it, so it releases the lock within the interpreter's
+switch interval; the loop (priority 20) still preempts it for the core.
+
 Set ``HAPEX_REALTIME=0`` to run without it.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 
 #: Priority of the control loop's thread (1-99); the Kinova pacing thread runs one above.
 LOOP_PRIORITY = 20
 PACING_PRIORITY = LOOP_PRIORITY + 1
+#: Priority of the run's helper threads that share the interpreter's lock with the loop.
+HELPER_PRIORITY = 1
 
 
 @dataclass(frozen=True)
@@ -44,6 +55,10 @@ class Scheduling:
     def describe(self) -> str:
         text = f"{self.policy} priority {self.priority}" if self.realtime else self.policy
         return text + (f" ({self.detail})" if self.detail else "")
+
+
+#: Where a helper thread started before the run finds its scheduling (``lambda: clock.scheduling``).
+SchedulingSource = Callable[[], "Scheduling | None"]
 
 
 def wanted() -> bool:
@@ -102,6 +117,21 @@ def normal_policy() -> None:
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     except (AttributeError, OSError):
         pass
+
+
+def helper_policy(scheduling: Scheduling | None) -> bool:
+    """Put the calling helper thread under ``SCHED_FIFO`` at :data:`HELPER_PRIORITY` if
+    ``scheduling`` (what :func:`probe` found for the run) permits real time, else under the
+    normal policy (never the loop's priority it may have inherited). True if real time."""
+    if scheduling is None or not scheduling.realtime or not _fifo_available():
+        normal_policy()
+        return False
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(HELPER_PRIORITY))
+    except OSError:
+        normal_policy()
+        return False
+    return True
 
 
 @contextmanager

@@ -1,10 +1,11 @@
 """The live view of an exploration: the current layer, the stick, the force, progress and ETA.
 
-On a terminal it is a rich ``Live`` display refreshed a few times a second from its own timer,
-reading a snapshot of the explorer's status (the run never waits for the screen). Elsewhere it
-prints plain lines a person reads: one per finished layer and one per finished pass, each with
-the counts and the progress. The details (every deferred cell, every contact) go to the run's
-``log.txt`` (:class:`EventLog`), and to the terminal too with ``verbose``.
+On a terminal it is a rich ``Live`` display redrawn a few times a second by a thread of its own
+(:mod:`hapex.ui.refresh`, under the run's helper scheduling policy), reading a snapshot of the
+explorer's status (the run never waits for the screen). Elsewhere it prints plain lines a
+person reads: one per finished layer and one per finished pass, each with the counts and the
+progress. The details (every deferred cell, every contact) go to the run's ``log.txt``
+(:class:`EventLog`), and to the terminal too with ``verbose``.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Callable
+from contextlib import AbstractContextManager
 from typing import IO
 
 from rich.console import Console, Group
@@ -23,6 +25,8 @@ from rich.text import Text
 
 from hapex.core.grid import CellState
 from hapex.runtime.explorer import ExplorerStatus
+from hapex.runtime.realtime import SchedulingSource
+from hapex.ui.refresh import live_display
 
 GLYPH = {
     CellState.UNKNOWN: ("·", "grey50"),
@@ -93,6 +97,7 @@ class LiveView:
         plain_stream: IO[str] | None = None,
         refresh_hz: float = 4.0,
         verbose: bool = False,
+        scheduling: SchedulingSource | None = None,
     ) -> None:
         self.console = console or Console(stderr=True)
         self.verbose = verbose
@@ -108,24 +113,23 @@ class LiveView:
         self.refresh_hz = refresh_hz
         self._status: ExplorerStatus | None = None
         self._live: Live | None = None
+        self._display: AbstractContextManager[Live] | None = None
+        self._scheduling = scheduling
         self._t0 = time.monotonic()
         self._last_event = ""
         self._done_layers: set[int] = set()
 
     def __enter__(self) -> LiveView:
         if not self.plain and not self.quiet:
-            self._live = Live(
-                get_renderable=self._render,
-                console=self.console,
-                refresh_per_second=self.refresh_hz,
-                transient=False,
+            self._display = live_display(
+                self._render, self.console, self.refresh_hz, self._scheduling
             )
-            self._live.__enter__()
+            self._live = self._display.__enter__()
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self._live is not None:
-            self._live.__exit__(None, None, None)
+        if self._display is not None:
+            self._display.__exit__(None, None, None)
 
     def update(self, status: ExplorerStatus) -> None:
         self._status = status

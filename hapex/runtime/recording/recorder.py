@@ -34,7 +34,7 @@ from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.link_poses import LinkPoses
 from hapex.core.map import Classification, ExplorationMap
 from hapex.runtime.clock import SimClock
-from hapex.runtime.realtime import normal_policy
+from hapex.runtime.realtime import helper_policy
 from hapex.runtime.rig import Rig
 
 RRD_FILE = "run.rrd"
@@ -131,7 +131,8 @@ class RunRecorder:
 
     def _run(self) -> None:
         s = self.settings
-        normal_policy()  # never the loop's real-time policy it was started from
+        # Below the loop's priority, never at it (hapex.runtime.realtime.helper_policy).
+        helper_policy(getattr(self.rig.clock, "scheduling", None))
         try:
             if not s.realtime:
                 while not self._stop.wait(s.poll_s):
