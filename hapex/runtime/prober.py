@@ -23,6 +23,7 @@ from __future__ import annotations
 import time
 
 from hapex.core.descent import Descent, ProbeReason, descent_candidates
+from hapex.core.grid import CellState, Index
 from hapex.runtime.explorer import ExploreAborted
 from hapex.runtime.probe_answer import ContactPoint, ProbeAnswer
 from hapex.runtime.prober_descent import DescentMixin
@@ -90,6 +91,21 @@ class Prober(DescentMixin):
             return [free[0]]
         return [h for h in levels if self.map.is_unknown(plan.cell(h))]
 
+    def _blocks(self, cell: Index) -> bool:
+        return self.map.state(cell) in (
+            CellState.OCCUPIED, CellState.BLOCKED, CellState.OUT_OF_REACH
+        )  # fmt: skip
+
+    def _stuck_start(self, needed: frozenset[Index]) -> str:
+        """Why a start whose move onto the line needs ``needed`` cannot be used: a cell of it
+        known not free (the stick resting at the start cell's centre, or on its way to the
+        line, in an occupied cell; box family seed 3 at (30, 30): every try then ended
+        `could not bring the tip back onto the line`); '' when none is."""
+        bad = sorted(c for c in needed if self._blocks(c))
+        return (
+            f"its move onto the line needs {bad[0]}, {self.map.state(bad[0]).value}" if bad else ""
+        )
+
     async def _answer(
         self, at_m: tuple[float, float], prefer: tuple[int, int] | None = None
     ) -> ProbeAnswer:
@@ -110,6 +126,14 @@ class Prober(DescentMixin):
             # occupied, or corrected when the stick touched something in it on the way onto
             # the line: the next level up is tried then).
             levels = [h for h in self.start_levels(chosen) if h not in levels_tried]
+            if not levels and levels_tried:
+                # The lowest free start could not be used: the levels above it, free or still
+                # unknown (a start whose stick rests in a cell known occupied cannot be used at
+                # this direction; one higher may).
+                levels = [
+                    h for h in chosen.levels(self.in_reach)
+                    if h > max(levels_tried) and not self._blocks(chosen.cell(h))
+                ]  # fmt: skip
             if not levels:
                 break
             h = levels[0]
@@ -118,12 +142,14 @@ class Prober(DescentMixin):
             start = plan.start(self.sweeps)
             top = plan.cell(h)
             wanted = frozenset({top}) | start.needed
-            missing = await self.explore_needs(wanted, budget=self.start_budget)
-            if not self.map.is_free(top):
-                tried.append(f"{top} {self.map.state(top).value}")
+            stuck = self._stuck_start(start.needed - {top})
+            missing = set() if stuck else await self.explore_needs(wanted, budget=self.start_budget)
+            stuck = stuck or self._stuck_start(start.needed - {top})
+            if not self.map.is_free(top) or stuck:
+                why = stuck or self.map.state(top).value
+                tried.append(f"{top} {why}")
                 self.result.refusals.append(
-                    f"descent start {top}: {self.map.state(top).value}; not known free: "
-                    f"{sorted(missing)[:6]}"
+                    f"descent start {top}: {why}; not known free: {sorted(missing)[:6]}"
                 )
                 continue
             self.lowest_m = float("inf")
