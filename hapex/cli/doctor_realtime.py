@@ -7,7 +7,13 @@ from collections.abc import Callable
 from drivers.kinova.native_lib import native_unavailable_reason
 from hapex.cli.doctor_findings import Finding, Status
 from hapex.config import ArmDriver, Profile
-from hapex.runtime.realtime import LOOP_PRIORITY, PACING_PRIORITY, Scheduling, probe
+from hapex.runtime.realtime import (
+    HELPER_PRIORITY,
+    LOOP_PRIORITY,
+    PACING_PRIORITY,
+    Scheduling,
+    probe,
+)
 
 
 def check_realtime(
@@ -69,7 +75,8 @@ def _loop_finding(profile: Profile, got: Scheduling) -> list[Finding]:
                 Status.OK,
                 f"SCHED_FIFO permitted: the control loop runs at priority {LOOP_PRIORITY} "
                 f"while the arm moves (normal policy at rest, where it plans), "
-                f"the Kinova pacing thread at {PACING_PRIORITY}",
+                f"the Kinova pacing thread at {PACING_PRIORITY}, the run's journal, "
+                f"recorder and live-view threads at {HELPER_PRIORITY}",
             )
         ]
     real_arm = profile.drivers.arm is not ArmDriver.MOCK
