@@ -24,7 +24,7 @@ from test_directions import (
     explore_by_direction,
 )
 
-from hapex.core.grid import GridSpec, Index
+from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.oracle import learnable
 from hapex.core.probe_options import ProbeRule
 from hapex.core.world import Box, World
@@ -131,3 +131,29 @@ def test_the_top_row_behind_a_wall_is_learnable_only_with_the_space_above_known_
     assert closed.probeable <= opened.probeable
     assert any(launch is not None and launch[1] == 3 for _k, launch in opened.how.values())
     assert all(launch is None or launch[1] < 3 for _k, launch in closed.how.values())
+
+
+def test_a_tip_behind_a_wall_leaves_over_the_top_it_came_in_by() -> None:
+    """A wall across the middle layer of a 4-row grid with a 2 x 2 gap (a variant of
+    ``wall-gap`` the explorer was not tuned on). Probed from above, the top row behind the
+    wall is free; from there the way out through the gap is refused at that direction (the
+    stick against the wall) and so is the turn inside the grid. The tip leaves over the top,
+    the way it came in, and the run goes on: (1, 1, 2), probe-able only from the gap cell
+    (1, 1, 1) at another direction, is classified (it was left blocked when the run could not
+    leave)."""
+    g = GridSpec.placed((4, 4, 3), 0.06, 0.64, -0.06)
+    gap = {(1, 1), (2, 1), (1, 2), (2, 2)}
+    world = World(
+        "wall-gap 4x4x3",
+        tuple(
+            _box(g, [(w, h, 1), (w, h, 1)], below_floor=h == 0)
+            for w in range(4)
+            for h in range(4)
+            if (w, h) not in gap
+        ),
+    )
+    dirs = [d for d in profile_directions() if direction_pass_or_none(g, d) is not None]
+    cells, _at, path = explore_by_direction(world, g, dirs, world_rule())
+    assert cells.state((1, 1, 2)) is CellState.FREE
+    _assert_complete(world, g, dirs, cells, world_rule())
+    assert arm_world_contacts(model(), path, world, every=5) == []

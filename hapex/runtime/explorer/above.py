@@ -4,14 +4,18 @@ is probed downwards from the point over it, outside the grid (taken as known fre
 The tip goes there outside the grid only: out through the near face to the point in front of
 the top-row cell of the target's column, up by one cell, and straight back over the top face.
 Every line is checked before the arm moves (and one step ahead while it moves). When the cell
-proves occupied (or the probe is refused) the tip comes back the same way to the front point.
+proves occupied (or the probe is refused) the tip comes back the same way to the front point;
+when it is free the tip carries on inside, and leaves the grid, if the near face has no way out
+at that direction, the way it came: over the top (:meth:`AboveMixin.leave_over_top`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from hapex.core.approach import check_line
 from hapex.core.grid import Index
+from hapex.core.planners.base import Step, free_bfs, path_to
 from hapex.core.probe_options import above_point
 from hapex.runtime.explorer.entry import EntryMixin
 from hapex.runtime.motion import MoveKind
@@ -44,6 +48,66 @@ class AboveMixin(EntryMixin):
         if self.current is None:
             # Occupied or refused: the tip is back above the cell; out the way it came.
             await self._back_along(done)
+        return True
+
+    async def leave_grid(self, towards: Index | None = None) -> bool:
+        """Out of the grid through the near face (:meth:`EntryMixin.leave_grid`), else, where
+        the space over the grid is known free, back over the top (:meth:`leave_over_top`)."""
+        if await super().leave_grid(towards):
+            return True
+        return await self.leave_over_top()
+
+    async def leave_over_top(self) -> bool:
+        """Where the space over the grid is known free (``probe_rule.from_above``): through
+        known-free cells to a top-row cell, up to the point above it, over the top to the
+        point above the near edge and down in front of the grid: the way a probe from above
+        came in, back (a top-row cell behind a wall, say, whose way out through the wall's
+        gap is refused at this direction). Every line is checked before the arm moves; the
+        first move starts only once all three passed. False if there is none."""
+        rule = self.probe_rule
+        if self.current is None or rule is None or not rule.from_above:
+            return self.current is None
+        top = self.grid.shape[1] - 1
+        dist, parent = free_bfs(self.map, self.current)
+        for _d, cell in sorted((d, i) for i, d in dist.items() if i[1] == top):
+            front = self.front_point((cell[0], top, 0))
+            route = [
+                above_point(self.grid, cell),
+                front + np.array([0.0, 0.0, self.grid.cell_size_m]),
+                front,
+            ]
+            q_cell = self.reach.q_of(cell)
+            if q_cell is None or not self._route_ok(q_cell, route):
+                continue
+            path = path_to(parent, cell)
+            if len(path) > 1 and not await self._transit_to(Step(target=cell, path=path)):
+                return False
+            self.current = cell
+            done = [self.center(cell)]
+            for p in route:
+                out = await self._line(p, self.transit_speed_mps, MoveKind.TRANSIT)
+                self._check_abort(out)
+                if not out.reached:
+                    self.result.refusals.append(f"leaving over the top from {cell} stopped")
+                    await self._back_along([*done, p])
+                    self.current = cell
+                    return False
+                done.append(p)
+                self.current = None
+            return True
+        return False
+
+    def _route_ok(self, q_start: np.ndarray, route: list[np.ndarray]) -> bool:
+        """Whether every line of ``route`` passes the checks before a move, from ``q_start``
+        and each from the last one's end, nothing open."""
+        model, scene = self.rig.model, self.rig.scene
+        q = q_start
+        for p in route:
+            chk = check_line(model, scene, q, p, frozenset())
+            if not chk.ok or chk.q_end is None:
+                self.result.refusals.append(f"leaving over the top refused: {chk.detail}")
+                return False
+            q = chk.q_end
         return True
 
     async def _outside_line(self, p_m: np.ndarray, target: Index) -> bool:
