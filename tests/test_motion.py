@@ -240,6 +240,33 @@ def test_move_through_the_singularity_stops_with_singularity_and_zero_command() 
     assert 0.40 + 0.01 < x_end < 0.50
 
 
+def test_a_move_stopped_at_the_singular_limit_backs_out_by_its_retract() -> None:
+    """Braking carries the arm a little past the point where a move stopped on the singular
+    limit, so a move back under the same limit stops at once (a real-clock transit stopped at
+    0.0200, its retract at 0.0198, and the run ended); a retract runs with the limit eased to
+    where it starts (hapex.runtime.motion.outcome.retract_controller) and gets back."""
+    rig, clock = make_rig(EMPTY, None, solve(SING_START))
+    ex = rig.executor
+    sigma_rest: list[float] = []
+
+    async def stop_then_back():  # type: ignore[no-untyped-def]
+        out = await ex.move_line(SING_END, 0.1, MoveKind.JOG)
+        q_rest = ex.measured_q()
+        sigma_rest.append(float(np.linalg.svd(model().tip_jacobian(q_rest), compute_uv=False)[-1]))
+        rig.latch.reset()
+        as_transit = await ex.move_line(SING_START, 0.05, MoveKind.TRANSIT)
+        rig.latch.reset()
+        as_retract = await ex.move_line(SING_START, 0.05, MoveKind.RETRACT)
+        return out, as_transit, as_retract
+
+    out, as_transit, as_retract = run_on(rig, clock, stop_then_back)
+    assert out.reason is StopReason.SINGULARITY
+    assert sigma_rest[0] < ex.controller.singular_value_min  # the arm rests past the limit
+    assert as_transit.reason is StopReason.SINGULARITY and not as_transit.reached
+    assert as_retract.reached, as_retract.reason
+    assert float(np.linalg.norm(true_tip(rig) - SING_START)) < 0.003
+
+
 # -- speed scaling -------------------------------------------------------------------------
 
 

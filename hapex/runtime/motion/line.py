@@ -26,6 +26,7 @@ from hapex.runtime.motion.outcome import (
     MoveKind,
     MoveOutcome,
     PassedFn,
+    retract_controller,
 )
 from hapex.runtime.motion.speed_profile import probe_plan
 from hapex.runtime.motion.stops import ramp_within_limits
@@ -157,6 +158,8 @@ async def _follow(
     if ex.velocity_observer is not None:
         ex.velocity_observer.restart()
     ex._last_sent = np.zeros(6)  # every reference starts from rest
+    cfg = ex.controller
+    first_step = state.steps + 1
     ex._last_wanted = np.zeros(6)
     while True:
         t_k = t0 + k * ex.period_s
@@ -258,14 +261,19 @@ async def _follow(
                     f"did not settle on target: {remaining * 1000:.1f} mm away",
                 )
                 return Ended.STOPPED
-        step: StepResult = control_step(
-            ex.control_model,
-            q,
-            p_ref,
-            v_ref,
-            ex.rotation_ref if rotation_ref is None else rotation_ref,
-            ex.controller,  # type: ignore[arg-type]
-        )
+        R_ref = ex.rotation_ref if rotation_ref is None else rotation_ref
+        step: StepResult = control_step(ex.control_model, q, p_ref, v_ref, R_ref, cfg)
+        if (
+            step.stop is StopReason.SINGULARITY
+            and kind is MoveKind.RETRACT
+            and state.steps == first_step
+            and cfg is ex.controller
+        ):
+            # Backing out of a stop past the singular limit (outcome.retract_controller).
+            eased = retract_controller(cfg, step.sigma_min)
+            if eased is not None:
+                cfg = eased
+                step = control_step(ex.control_model, q, p_ref, v_ref, R_ref, cfg)
         if step.stop is not None:
             ex.latch.trip(step.stop, t_k, step.detail)
             return Ended.STOPPED

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
@@ -9,7 +10,7 @@ from enum import Enum
 import numpy as np
 
 from hapex.core.boundary import Boundary
-from hapex.core.control import StopReason
+from hapex.core.control import ControllerConfig, StopReason
 from hapex.core.grid import Index
 from hapex.runtime.contact import ContactEvent
 from hapex.runtime.stop import StopEvent
@@ -37,6 +38,31 @@ STOPPING_POINT_CHECKED = frozenset({MoveKind.PROBE, MoveKind.JOG})
 # the measured tip, so these end as soon as the tip is within the executor's
 # ``end_tolerance_m`` (else they settle too).
 FINE_SETTLE_KINDS = frozenset({MoveKind.PROBE, MoveKind.JOG})
+
+# A retract backs out along the line just travelled (or a line checked before it), and it is
+# the only way out: when it stops, the run ends. A move stops once the task Jacobian's smallest
+# singular value falls below the controller's limit, and braking carries the arm a little past
+# that point (measured: a real-clock transit stopped at 0.0200, its retract at 0.0198 in its
+# first step, and the run ended on it). So a retract that starts below the limit runs with the
+# limit lowered to RETRACT_SIGMA_KEEP of where it starts: heading back the way it came, the
+# value rises; if it falls further, the retract stops as any move does. Never below
+# RETRACT_SIGMA_FLOOR of the limit: there the arm is at the singularity, not near it (the
+# damping, from ``damping_onset``, bounds the joint speeds on the way; the tracking check
+# still watches the tip).
+RETRACT_SIGMA_KEEP = 0.9
+RETRACT_SIGMA_FLOOR = 0.25
+
+
+def retract_controller(controller: ControllerConfig, sigma_start: float) -> ControllerConfig | None:
+    """The settings a retract that starts at the singular value ``sigma_start``, below the
+    limit, runs with; None where it is at the singularity itself (below the floor)."""
+    floor = RETRACT_SIGMA_FLOOR * controller.singular_value_min
+    limit = RETRACT_SIGMA_KEEP * sigma_start
+    if limit < floor:
+        return None
+    return dataclasses.replace(
+        controller, singular_value_min=min(limit, controller.singular_value_min)
+    )
 
 
 @dataclass(frozen=True)
