@@ -44,13 +44,26 @@ class ScriptedTrack(PoseTrack):
         return sensor, tip, R
 
 
-def test_force_source_with_the_clearance_cache_is_the_plain_contact_model_bit_for_bit():
+def _source(track: object) -> tuple:
+    """The sim profile's force source over ``track``, its touches, the stick's weight, the
+    contact stiffness and the stick radius."""
     profile = load_profile("sim")
-    track = ScriptedTrack()
     touches: list[tuple[float, float]] = []
     source = make_force_source(profile, None, None, WORLD, track, touches)  # type: ignore[arg-type]
     weight = weight_base_n(profile.tool.stick_mass_kg)
-    k, r = profile.sensor.contact_stiffness_n_per_m, profile.tool.stick_radius_m
+    return (
+        profile,
+        source,
+        touches,
+        weight,
+        profile.sensor.contact_stiffness_n_per_m,
+        profile.tool.stick_radius_m,
+    )
+
+
+def test_force_source_with_the_clearance_cache_is_the_plain_contact_model_bit_for_bit():
+    track = ScriptedTrack()
+    profile, source, touches, weight, k, r = _source(track)
     clear = touching = 0
     for cycle in range(80):
         t_k = 0.005 + 0.01 * cycle
@@ -380,12 +393,8 @@ def test_force_source_with_the_distance_bounds_is_the_plain_contact_model_bit_fo
     """A slow approach, a press and a lift-off: every sample of the force source (the boxes
     that may touch, the per-interval and per-sample bounds from earlier distances) is the plain
     contact model's, and the touches the same."""
-    profile = load_profile("sim")
     track = SlowTrack()
-    touches: list[tuple[float, float]] = []
-    source = make_force_source(profile, None, None, WORLD, track, touches)  # type: ignore[arg-type]
-    weight = weight_base_n(profile.tool.stick_mass_kg)
-    k, r = profile.sensor.contact_stiffness_n_per_m, profile.tool.stick_radius_m
+    profile, source, touches, weight, k, r = _source(track)
     clear = touching = 0
     starts = []
     was = 0.0
