@@ -29,7 +29,6 @@ class JournalWriter:
         # Real time below the loop where the run has it (hapex.runtime.realtime.helper_policy);
         # asked at each change until the run knows it (the clock finds it when it starts).
         self._scheduling = scheduling
-        self.realtime = False
         self._queue: queue.SimpleQueue[object] = queue.SimpleQueue()
         self.error: BaseException | None = None
         self.written = 0
@@ -47,7 +46,7 @@ class JournalWriter:
             if self._scheduling is not None:
                 got = self._scheduling()
                 if got is not None:
-                    self.realtime = helper_policy(got)
+                    helper_policy(got)
                     self._scheduling = None
             if item is _STOP:
                 return

@@ -1,9 +1,10 @@
 """A rich live display redrawn from a thread of the run's own.
 
 Rich's automatic refresh draws from a thread it starts under the normal scheduling policy. A
-redraw of the explore panel costs 8-17 ms of Python (measured, 10x10x6 grid), four times a
-second, holding the interpreter's lock between switches; preempted by an ordinary process while
-it holds the lock, that thread makes the waking control loop wait (the priority inversion of
+redraw of the explore panel of a 10x10x6 grid costs 16.5 ms p50, 71.7 ms p99 of Python
+(measured niced at load ~3, BENCHMARKS.md section 7), four times a second, holding the
+interpreter's lock between switches; preempted by an ordinary process while it holds the lock,
+that thread makes the waking control loop wait (the priority inversion of
 :mod:`hapex.runtime.realtime`). Here the display is refreshed by its own thread, which takes
 the run's helper policy (:func:`hapex.runtime.realtime.helper_policy`) once the run has found
 its scheduling.

@@ -267,7 +267,6 @@ async def _follow(
             step.stop is StopReason.SINGULARITY
             and kind is MoveKind.RETRACT
             and state.steps == first_step
-            and cfg is ex.controller
         ):
             # Backing out of a stop past the singular limit (outcome.retract_controller).
             eased = retract_controller(cfg, step.sigma_min)
