@@ -250,6 +250,38 @@ def test_obstacle_world_matches_ground_truth_and_is_deterministic() -> None:
     assert a.rig.executor.tool_path_m == b.rig.executor.tool_path_m
 
 
+def test_the_grid_path_is_the_lines_the_tip_was_moved_along_as_flown(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The explore-time budget's grid path: every line move from where the true tip was when
+    it started to where it came to rest, summed; not the planner's path counted in cells
+    between its corners, which transits fly straight past (BENCHMARKS 3a, seventh session)."""
+    g = grid((4, 4, 2))
+    chords: list[float] = []
+
+    def instrument(ex: Explorer, rig: Rig) -> None:
+        original_line = rig.executor.move_line
+
+        async def move_line(*args, **kw):  # type: ignore[no-untyped-def]
+            start = true_tip(rig)
+            out = await original_line(*args, **kw)
+            chords.append(float(np.linalg.norm(true_tip(rig) - start)))
+            return out
+
+        monkeypatch.setattr(rig.executor, "move_line", move_line)
+
+    run = explore(load_world("benchmark"), g, instrument=instrument)
+    assert run.error is None and run.result is not None
+    r = run.result
+    assert r.transits >= 3 and len(chords) > 20
+    # Encoder counts apart (the measured tip against the true one): well under a millimetre
+    # a move.
+    assert r.grid_path_m == pytest.approx(sum(chords), abs=1e-4 * len(chords))
+    assert r.grid_path_m <= r.tool_path_m
+    # Counted in cells, the transits' planner corners make the path longer than it was flown.
+    assert r.grid_cell_path_m > r.grid_path_m + g.cell_size_m
+
+
 def test_cells_not_reached_always_carry_a_reason() -> None:
     # Placed far out and high, part of this grid is beyond the arm's reach.
     g = GridSpec.placed((3, 3, 3), 0.06, 0.95, 0.10)

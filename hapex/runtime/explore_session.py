@@ -321,7 +321,8 @@ def _summary(
         "bumps": r.bumps,
         "transits": r.transits,
         "arm_stops": rig.executor.moves_run,  # straight moves, each ending at rest
-        "grid_path_m": r.grid_path_m,
+        "grid_path_m": r.grid_path_m,  # the lines flown (ExploreResult.grid_path_m)
+        "grid_cell_path_m": r.grid_cell_path_m,  # the planner's path in cells
         "tool_path_m": rig.executor.tool_path_m,
         "contacts": r.contacts,
         "contacts_outside_target": r.contacts_outside_target,

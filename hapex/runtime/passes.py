@@ -319,4 +319,5 @@ async def explore_passes(
     explorer._notify("done")
     merged = merge_results(cells, results)
     merged.tool_path_m = rig.executor.tool_path_m
+    merged.line_path_m = rig.executor.line_path_m
     return merged

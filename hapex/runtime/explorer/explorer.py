@@ -73,6 +73,7 @@ class Explorer(AboveMixin):
         self.result.sim_time_s = self.rig.clock.now_s() - t0
         self.result.wall_time_s = time.perf_counter() - w0
         self.result.tool_path_m = self.rig.executor.tool_path_m
+        self.result.line_path_m = self.rig.executor.line_path_m
         self.status.phase = "done"
         if self.final or self.announce_pass_done:
             self._notify("done" if self.final else "pass done")

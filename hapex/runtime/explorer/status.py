@@ -50,9 +50,23 @@ class ExploreResult:
     sim_time_s: float = 0.0
     wall_time_s: float = 0.0
     tool_path_m: float = 0.0
+    # The straight lines the tip was moved along, each from where its move started to where
+    # it came to rest (MotionExecutor.line_path_m): probes, transits as flown (straight on
+    # past the planner's corners, hapex.core.transit_shortcut), leaving and entering the grid,
+    # retracts. The tool's turns between directions are not lines and not in it.
+    line_path_m: float = 0.0
 
     @property
     def grid_path_m(self) -> float:
+        """The grid path of the explore-time budget (1.3 x grid path / probe speed): the lines
+        the tip was moved along, as flown."""
+        return self.line_path_m
+
+    @property
+    def grid_cell_path_m(self) -> float:
+        """The planner's path counted in cells: one per probe, and each transit's cells
+        between the planner's corners (a cell path, longer than the straight lines flown
+        through the same corners)."""
         s = self.map.grid.cell_size_m
         return (self.moves + self.bumps + self.transit_cells) * s
 

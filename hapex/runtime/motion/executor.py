@@ -94,6 +94,9 @@ class MotionExecutor:
         self.step_times_s: list[float] = []
         self.step_wake_s: list[float] = []  # when each step actually started (clock time)
         self.tool_path_m = 0.0
+        # The straight lines the tip was moved along: each line move from where it started to
+        # where it came to rest (the grid path of the explore summary; turns are not lines).
+        self.line_path_m = 0.0
         self.moves_run = 0  # straight-line moves; each ends with the arm at rest
         self._last_tip: np.ndarray | None = None
         self.settle_timeout_s = 3.0
@@ -369,7 +372,7 @@ class MotionExecutor:
         from hapex.runtime.motion.line import move_line
 
         with moving(self.clock):
-            return await move_line(
+            out = await move_line(
                 self,
                 target_m,
                 speed_mps,
@@ -381,6 +384,8 @@ class MotionExecutor:
                 rotation_ref=rotation_ref,
                 boundary=boundary,
             )
+        self.line_path_m += out.path_length_m
+        return out
 
     async def fresh_sample(self) -> None:
         """Before a move starts: when the event loop was busy at rest (planning the next move
