@@ -163,6 +163,11 @@ class ToolConfig:
     # stick axis; an axial probe (along the stick, 4 N threshold) at most this far.
     probe_lateral_min_deg: float = 40.0
     probe_axial_max_deg: float = 10.0
+    # A tactile request descends only at directions whose stick points at least this far down
+    # (0: level or down; a stick pointing up has its root lower than its tip). A descent's
+    # contact is the terrain's once a second direction agrees (hapex.core.tip_evidence; a level
+    # stick's side on a box top was read as the tip's, BENCHMARKS.md 6b).
+    descent_min_pitch_deg: float = 0.0
 
     def at_orientation(self, pitch_deg: float, yaw_deg: float, roll_deg: float) -> ToolConfig:
         """This tool held at another exploring orientation (no further passes of its own)."""
@@ -191,6 +196,9 @@ class ToolConfig:
         for key in ("pitch_deg", "yaw_deg", "roll_deg"):
             if not math.isfinite(getattr(self, key)):
                 raise ConfigError(f"[tool] {key} must be a finite angle in degrees")
+        dp = self.descent_min_pitch_deg
+        if not (math.isfinite(dp) and 0.0 <= dp <= 90.0):
+            raise ConfigError(f"[tool] descent_min_pitch_deg must be 0..90, got {dp}")
         lat, ax = self.probe_lateral_min_deg, self.probe_axial_max_deg
         if not (math.isfinite(lat) and 0.0 <= lat <= 90.0):
             raise ConfigError(f"[tool] probe_lateral_min_deg must be 0..90, got {lat}")

@@ -105,3 +105,19 @@ def test_random_worlds_option_adds_seeded_worlds(capsys):
 def test_bench_daq_refuses_a_free_time_that_is_not_positive(capsys):
     assert main(["bench", "daq", "--free-s", "0"]) == 2
     assert "hapex: --free-s must be positive" in capsys.readouterr().err
+
+
+def test_bench_probe_tells_a_wrong_answer_from_none() -> None:
+    from hapex.cli.bench_probe import check, wrong
+
+    floor, box = None, 0.0869
+    side = {"elevation_m": -0.0906, "reason": "contact"}  # a side contact over bare floor
+    assert wrong(side, floor, 0.01) and not check(side, floor, 0.01)
+    none = {"elevation_m": None, "reason": "unconfirmed_contact"}
+    assert not wrong(none, floor, 0.01) and not check(none, floor, 0.01)
+    assert not wrong(none, box, 0.01)
+    through = {"elevation_m": None, "reason": "no_contact_above_grid_bottom"}
+    assert wrong(through, box, 0.01) and check(through, floor, 0.01)
+    top = {"elevation_m": 0.0856, "reason": "contact"}
+    assert check(top, box, 0.01) and not wrong(top, box, 0.01)
+    assert wrong(top, box + 0.02, 0.01)

@@ -163,10 +163,14 @@ def test_over_boxes_the_top_within_a_centimetre_over_free_floor_none(steps_run) 
     assert floor.lowest_m is not None and floor.lowest_m < g.origin_m[2] + 0.01
     assert low.reason is ProbeReason.CONTACT and abs(low.elevation_m - LOW_TOP_M) < 0.01
     assert high.reason is ProbeReason.CONTACT and abs(high.elevation_m - HIGH_TOP_M) < 0.01
-    # every contact kept with its tip position; the descents' contacts are over the boxes
+    # every contact kept with its tip position; the descents' contacts are over the boxes,
+    # each top felt at two directions that agree (a tilted stick's contact alone may be its
+    # side's: hapex.core.tip_evidence)
     descents = [c for c in dp.contact_points if c.kind == "descent"]
-    assert len(descents) == 2
+    assert len(descents) == 4
     assert {round(c.tip_m[0], 2) for c in descents} == {0.69}
+    for a in (low, high):
+        assert len(a.confirmed_by) == 2 and a.confirmed_by[0] != a.confirmed_by[1]
     assert rig.sim is not None
     from hapex.sim.audit import arm_world_contacts
 
@@ -178,7 +182,14 @@ def test_the_descent_enters_no_cell_not_known_free_but_its_columns_next(steps_ru
     g, _world, _rig, dp, answers, watch = steps_run
     assert watch.cycles > 100  # the descents were watched
     assert watch.violations == []
-    columns = {tuple(a.column) for a in answers if a.column is not None}
+    # the columns each request may descend in: the point's, and those within the tip's radius
+    # of it ((0.69, 0.0) lies on a column edge; the two descents that confirm its top may use
+    # either)
+    columns = {
+        c.column
+        for a in answers
+        for c in descent_candidates(g, a.at_m, frozenset(g.indices()), dp.tip_radius_m)
+    }
     for direction, cols in watch.columns.items():
         assert cols <= columns, (direction, cols)  # the tip left known-free space only there
     # the probe rule held for every probe and descent: the directions used allow them

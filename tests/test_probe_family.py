@@ -170,3 +170,35 @@ def test_the_tool_turns_in_place_where_a_single_joint_move_crosses_the_robot_bod
     assert np.linalg.norm(new.model.fk_tip(q)[:3, 3] - front) < 1e-3
     axis = new.model.fk_tip(q)[:3, 2]
     assert float(axis @ new.model.exploring_rotation()[:, 2]) > np.cos(np.radians(1.0))
+
+
+def test_a_contact_of_the_sticks_side_is_not_taken_for_the_terrain() -> None:
+    """Over bare floor with a thin pillar 2.6 cm behind the point, in the column's own cells
+    off the tip's line: a stick trailing over the pillar touches its top with its side while
+    the tip hangs over the floor (one direction alone answered -0.035 m, the pillar's top less
+    the stick's rise). Each direction trailing that way touches at another height, each lower
+    one showing the higher was the side's; no contact is taken for the terrain, and the
+    descents' contact points are not the surface's."""
+    world = World("pillar", (Box((0.7805, 0.011, -0.40), (0.7885, 0.019, -0.02), "pillar"),))
+    g = grid(SHAPE)
+    rig, clock = make_rig(world, g)
+    dp = DirectionalProber(rig, g, passes(), ExplorationMap(g))
+    at = (0.81, 0.03)
+    assert top_at(world, *at) is None  # floor under the point
+
+    async def body():  # type: ignore[no-untyped-def]
+        async with rig:
+            return await dp.answer(at, 0)
+
+    ans = clock.run(body())
+    assert ans.reason is not ProbeReason.CONTACT, (ans.elevation_m, ans.detail)
+    assert ans.elevation_m is None
+    descents = [c for c in dp.contact_points if c.kind.startswith("descent")]
+    assert len(descents) >= 2
+    assert all(c.kind == "descent_unconfirmed" for c in descents)
+    if ans.reason is ProbeReason.UNCONFIRMED:
+        # the bound it gives holds: nothing under the point is higher
+        assert ans.lowest_m is not None and ans.lowest_m >= g.origin_m[2]
+    from hapex.sim.audit import arm_world_contacts
+
+    assert arm_world_contacts(model(), (p.q_rad for p in rig.executor.trajectory), world) == []

@@ -39,6 +39,17 @@ def check(answer: dict[str, Any], top_m: float | None, tolerance_m: float) -> bo
     return e is not None and abs(e - top_m) <= tolerance_m
 
 
+def wrong(answer: dict[str, Any], top_m: float | None, tolerance_m: float) -> bool:
+    """An answer that says something false (worse than none): an elevation over bare floor or
+    off the top by more than the tolerance, or no contact down to the grid's bottom over a box."""
+    e = answer["elevation_m"]
+    if top_m is None:
+        return e is not None
+    if answer["reason"] == "no_contact_above_grid_bottom":
+        return True
+    return e is not None and abs(e - top_m) > tolerance_m
+
+
 @bench_app.command("probe")
 def probe_bench(
     grid: str = typer.Option("6x6x4", "--grid"),
@@ -85,7 +96,8 @@ def probe_bench(
                 rows.append(
                     {"seed": seed + k, "at_m": list(r.at_m), "truth_m": r.top_m, "kind": kind,
                      "elevation_m": a["elevation_m"], "error_m": err, "reason": a["reason"],
-                     "ok": check(a, r.top_m, tolerance_m), "cells_explored": a["cells_explored"],
+                     "ok": check(a, r.top_m, tolerance_m),
+                     "wrong": wrong(a, r.top_m, tolerance_m), "cells_explored": a["cells_explored"],
                      "contacts": a.get("contacts"), "sim_time_s": a.get("sim_time_s"),
                      "direction_deg": a.get("direction_deg"),
                      "directions_tried": a.get("directions_tried"), "attempts": a.get("attempts"),
@@ -107,6 +119,7 @@ def probe_bench(
         "tolerance_m": tolerance_m,
         "requests": len(rows),
         "ok": sum(1 for r in rows if r["ok"]),
+        "wrong": sum(1 for r in rows if r["wrong"]),
         "by_kind": by_kind,
         "max_abs_error_m": max(errors) if errors else None,
         "runs": runs,
@@ -131,11 +144,11 @@ def probe_bench(
             str(row["cells_explored"]),
             str(row["contacts"]),
             f"{row['sim_time_s']:.1f}",
-            "yes" if row["ok"] else "NO",
+            "yes" if row["ok"] else ("WRONG" if row["wrong"] else "NO"),
         )
     c = Console()
     c.print(t)
     c.print(
-        f"{summary['ok']} of {summary['requests']} answered right; by kind: "
-        + ", ".join(f"{k} {v['ok']}/{v['requests']}" for k, v in by_kind.items())
+        f"{summary['ok']} of {summary['requests']} answered right, {summary['wrong']} wrong; "
+        "by kind: " + ", ".join(f"{k} {v['ok']}/{v['requests']}" for k, v in by_kind.items())
     )

@@ -38,6 +38,9 @@ class ProbeReason(str, Enum):
     NO_SAFE_APPROACH = "no_safe_approach"  # the free space the descent needs could not be made
     NO_SAFE_DESCENT = "no_safe_descent"  # the stick would cross occupied or unreachable space
     STOPPED = "stopped"  # the run stopped (operator, fault) before the answer
+    # A contact that may have been the stick's side (hapex.core.tip_evidence), not checked
+    # from a second direction: no elevation, the terrain no higher than ``lowest_m``.
+    UNCONFIRMED = "unconfirmed_contact"
 
     @property
     def description(self) -> str:
@@ -52,6 +55,8 @@ _DESCRIPTIONS = {
     ProbeReason.NO_SAFE_DESCENT: "going lower would take the stick or arm through space that "
     "is occupied or cannot be made known free",
     ProbeReason.STOPPED: "the run stopped before this request was answered",
+    ProbeReason.UNCONFIRMED: "a contact no second stick direction could confirm as the tip's: "
+    "the terrain is no higher than it",
 }
 
 

@@ -42,6 +42,11 @@ class ProbeAnswer:
     directions_tried: int = 1
     # Each direction tried, in order: (pitch, yaw), its reason, the lowest tip (m) or None.
     attempts: list[dict[str, object]] = field(default_factory=list)
+    # A contact's (see DescentOutcome): the tip's by itself, and the cell the tip was in.
+    tip_evident: bool = False
+    contact_cell: Index | None = None
+    # The directions whose descents agree on the contact (pitch, yaw), when it was confirmed.
+    confirmed_by: list[tuple[float, float]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, object]:
         return {
@@ -61,6 +66,7 @@ class ProbeAnswer:
             "direction_deg": list(self.direction_deg) if self.direction_deg else None,
             "directions_tried": self.directions_tried,
             "attempts": self.attempts,
+            "confirmed_by": [list(d) for d in self.confirmed_by],
         }
 
 
@@ -72,3 +78,7 @@ class DescentOutcome:
     detail: str = ""
     tip_m: tuple[float, float, float] | None = None
     needs: frozenset[Index] = field(default_factory=frozenset)
+    # A contact's: whether it is the tip's by itself (hapex.core.tip_evidence), and the cell the
+    # tip was in (classified occupied only once the contact is the tip's).
+    tip_evident: bool = False
+    cell: Index | None = None

@@ -34,8 +34,10 @@ from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.kinematics import ArmModel
 from hapex.core.map import Classification, ExplorationMap
 from hapex.core.sweep import SweepCache
+from hapex.core.tip_evidence import Observation, TipEvidence
 from hapex.runtime.explorer import ExploreResult, Observer
 from hapex.runtime.passes import Pass, merge_results, use_orientation
+from hapex.runtime.probe_settle import RETRY, observation, settle
 from hapex.runtime.probe_turn import turn_in_place
 from hapex.runtime.prober import ContactPoint, ProbeAnswer, Prober
 from hapex.runtime.rig import Rig
@@ -43,8 +45,6 @@ from hapex.runtime.rig import Rig
 # What a turn of the tool costs against cells to explore: leaving the grid, the joint move in
 # front of it and coming back in are about the arm path of four probes.
 TURN_COST_CELLS = 4.0
-# Answers another direction may improve on.
-RETRY = (ProbeReason.NO_SAFE_DESCENT, ProbeReason.NO_SAFE_APPROACH)
 
 
 def descent_cost(
@@ -256,22 +256,37 @@ class DirectionalProber:
         return True
 
     async def answer(self, at_m: tuple[float, float], request: int | None = None) -> ProbeAnswer:
+        """Answer one request: directions tried in turn (see the module doc) until one answers
+        without a contact, or a contact is known to be the tip's (:mod:`hapex.core.
+        tip_evidence`: by itself with the stick straight down, else when a second direction's
+        contact agrees). A contact no second direction could check is no elevation:
+        ``unconfirmed_contact``, its height the bound ``lowest_m``."""
         choices = self.choices(at_m)
         if not choices:
             return ProbeAnswer(
                 at_m, None, ProbeReason.OUT_OF_REACH, "no cell of this column is in reach"
             )
         tried: set[int] = set()
-        best: ProbeAnswer | None = None
         total = ProbeAnswer(at_m, None, ProbeReason.OUT_OF_REACH)
+        evidence = TipEvidence()
+        answers: list[tuple[ProbeAnswer, Observation | None, int | None]] = []
         nxt: Choice | None = choices[0]
-        deepest = float("inf")  # the lowest tip of the directions tried, without an answer
         while nxt is not None and len(tried) < self.max_tries:
             tried.add(nxt.direction)
             if not await self._use(nxt.direction):
-                break
+                # The tool cannot turn from where the tip is (the grid cannot be left at the
+                # current direction): the request goes on at the current direction, if it can
+                # take it (box family seed 7: after a confirmation inside the grid, the three
+                # requests left were answered "could not turn the tool", 0 cells explored).
+                nxt = next(
+                    (c for c in self.choices(at_m)
+                     if c.direction == self.current and c.direction not in tried), None,
+                )  # fmt: skip
+                if nxt is None:
+                    break
+                tried.add(nxt.direction)
             pr = self.probers[nxt.direction]
-            refusals0 = len(pr.result.refusals)
+            refusals0, points0 = len(pr.result.refusals), len(self.contact_points)
             ans = await pr.answer(at_m, request, prefer=nxt.descent.column)
             ans.direction_deg = direction_deg(self.passes[nxt.direction].model)
             self.directions_used.append(nxt.direction)
@@ -280,35 +295,50 @@ class DirectionalProber:
                  "lowest_m": ans.lowest_m, "cells_explored": ans.cells_explored,
                  "detail": ans.detail, "refusals": pr.result.refusals[refusals0:][-4:]}
             )  # fmt: skip
-            total.cells_explored += ans.cells_explored
-            total.contacts += ans.contacts
-            total.tool_path_m += ans.tool_path_m
-            total.sim_time_s += ans.sim_time_s
-            total.wall_time_s += ans.wall_time_s
-            if best is None or _better(ans, best):
-                best = ans
-            if ans.reason not in RETRY:
+            for key in ("cells_explored", "contacts", "tool_path_m", "sim_time_s", "wall_time_s"):
+                setattr(total, key, getattr(total, key) + getattr(ans, key))
+            obs = observation(nxt.direction, ans, pr.lowest_m, pr.tilted)
+            point = next(
+                (i for i in range(len(self.contact_points) - 1, points0 - 1, -1)
+                 if self.contact_points[i].kind == "descent"), None,
+            )  # fmt: skip
+            if obs is not None:
+                evidence.add(obs)
+            answers.append((ans, obs, point if obs is not None and obs.contact else None))
+            if evidence.confirmed_tip_z_m is not None:
                 break
-            low = ans.lowest_m if ans.lowest_m is not None else pr.lowest_m
-            deepest = min(deepest, low)
-            nxt = self._deeper(at_m, deepest, tried)
-        assert best is not None or nxt is None
-        if best is None:
-            best = ProbeAnswer(at_m, None, ProbeReason.NO_SAFE_APPROACH, "could not turn the tool")
-        best.cells_explored = total.cells_explored
-        best.contacts = total.contacts
-        best.tool_path_m = total.tool_path_m
-        best.sim_time_s = total.sim_time_s
-        best.wall_time_s = total.wall_time_s
+            if ans.reason not in RETRY and ans.reason is not ProbeReason.CONTACT:
+                break  # no contact down to the grid's bottom, out of reach, stopped
+            nxt = self._next(at_m, evidence, tried)
+        best = settle(self, at_m, evidence, answers)
+        for key in ("cells_explored", "contacts", "tool_path_m", "sim_time_s", "wall_time_s"):
+            setattr(best, key, getattr(total, key))
         best.directions_tried = len(tried)
         best.attempts = total.attempts
         return best
 
-
-def _better(a: ProbeAnswer, b: ProbeAnswer) -> bool:
-    """An answer with a reason beats one without; else the one that got lower."""
-    if (a.reason in RETRY) != (b.reason in RETRY):
-        return b.reason in RETRY
-    la = a.lowest_m if a.lowest_m is not None else float("inf")
-    lb = b.lowest_m if b.lowest_m is not None else float("inf")
-    return la < lb
+    def _next(
+        self, at_m: tuple[float, float], evidence: TipEvidence, tried: set[int]
+    ) -> Choice | None:
+        """The next direction to try: with a contact waiting for confirmation, the cheapest
+        untried one that could confirm it and gets lower than it with what is known (to
+        confirm or refute it), tilted ones first (a level stick near the robot could not
+        leave the grid to turn the tool again: box family seed 7); else the one that gets
+        deepest (:meth:`_deeper`)."""
+        if not evidence.seen:
+            return None
+        low = min(o.tip_z_m for o in evidence.seen)
+        cand = evidence.candidate
+        if cand is None:
+            return self._deeper(at_m, low, tried)
+        best: tuple[tuple[bool, float], Choice] | None = None
+        for c in self.choices(at_m):
+            pr = self.probers[c.direction]
+            if c.direction in tried or not evidence.confirms(pr.tilted):
+                continue
+            z = reachable_depth_m(c.descent, pr.sweeps, self.map, pr.in_reach)
+            if z < low - 0.002:
+                key = (not pr.tilted, self._cost(c.direction, c.descent))
+                if best is None or key < best[0]:
+                    best = (key, c)
+        return best[1] if best else None

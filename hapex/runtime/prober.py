@@ -12,8 +12,10 @@ For one request (a point ``(x, y)`` in the base frame):
    the stick; legs whose needs are already known free blend without stopping; when a leg needs
    cells not yet known, the arm leaves the column, explores them, and comes back;
 4. a contact stops the arm; the elevation is read from the tip at the contact (one stick radius
-   below it); the target cell is marked occupied and the arm backs out. Reaching the grid's
-   bottom without a contact is an answer too.
+   below it) and the arm backs out; the target cell is marked occupied once the contact is
+   known to be the tip's (:mod:`hapex.core.tip_evidence`: by itself with the stick straight
+   down, else when a second direction agrees, :mod:`hapex.runtime.probe_directions`).
+   Reaching the grid's bottom without a contact is an answer too.
 
 Every contact of the run is kept with its tip position (:class:`ContactPoint`).
 """
@@ -163,6 +165,7 @@ class Prober(DescentMixin):
             )
             if out.reason is ProbeReason.CONTACT and out.tip_m is not None:
                 ans.elevation_m = plan.elevation_m(out.tip_m[2])
+                ans.tip_evident, ans.contact_cell = out.tip_evident, out.cell
             elif self.lowest_m != float("inf"):
                 ans.lowest_m = self.lowest_m
             return ans

@@ -13,6 +13,12 @@ from hapex.core.kinematics import ArmModel
 from hapex.core.need_planner import NeedPlanner
 from hapex.core.planners.base import Step, free_bfs, straightest_path
 from hapex.core.sweep import SweepCache
+from hapex.core.tip_evidence import (
+    TILTED_MIN_PITCH_DEG,
+    descent_pitch_refusal,
+    pitch_deg,
+    tip_evident,
+)
 from hapex.runtime.explorer import Explorer
 from hapex.runtime.motion import MoveKind, MoveOutcome
 from hapex.runtime.probe_answer import ContactPoint
@@ -57,12 +63,27 @@ class ProberBase(Explorer):
         return self.probe_rule.allows(axis, self.center(target) - np.asarray(start))
 
     def descent_refusal(self) -> str | None:
-        """Why the probe rule refuses the descent (a probe straight down) at this stick
-        direction, or None."""
-        if self.probe_rule is None:
-            return None
+        """Why this stick direction may not descend, or None: it points less far down than
+        ``[tool] descent_min_pitch_deg`` (up: its root lower than its tip,
+        :mod:`hapex.core.tip_evidence`), or the probe rule refuses a probe straight down at
+        it."""
         axis = self.model.exploring_rotation()[:, 2]
+        low = descent_pitch_refusal(axis, self.rig.profile.tool.descent_min_pitch_deg)
+        if low is not None or self.probe_rule is None:
+            return low
         return self.probe_rule.refusal(axis, np.array([0.0, 0.0, -1.0]))
+
+    def tip_evident(self, lateral_n: float, axial_n: float) -> bool:
+        """A descent contact that is the tip's by itself (the stick straight down, the axial
+        force the larger: :func:`hapex.core.tip_evidence.tip_evident`)."""
+        axis = self.model.exploring_rotation()[:, 2]
+        return tip_evident(axis, lateral_n, axial_n, self.rig.profile.tool.probe_axial_max_deg)
+
+    @property
+    def tilted(self) -> bool:
+        """The stick tilted down enough to confirm a level stick's contact
+        (:data:`hapex.core.tip_evidence.TILTED_MIN_PITCH_DEG`)."""
+        return pitch_deg(self.model.exploring_rotation()[:, 2]) >= TILTED_MIN_PITCH_DEG - 1e-9
 
     # -- geometry helpers --------------------------------------------------------------------
     def _q_front(self, cell: Index) -> np.ndarray | None:

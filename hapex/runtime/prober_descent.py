@@ -65,6 +65,7 @@ class DescentMixin(ProberBase):
         )
         if res.reason is ProbeReason.CONTACT and res.tip_m is not None:
             ans.elevation_m = plan.elevation_m(res.tip_m[2])
+            ans.tip_evident, ans.contact_cell = res.tip_evident, res.cell
         elif self.lowest_m != float("inf"):
             ans.lowest_m = self.lowest_m
         return ans
@@ -318,14 +319,21 @@ class DescentMixin(ProberBase):
             self._record_contact(out, target_cell)
             self._contact_kind = "probe"
             tip = out.contact_tip_m
-            if target_cell is not None and self.map.is_unknown(target_cell):
+            # The stick's side may have touched instead of the tip: the cell is occupied only
+            # once the contact is known to be the tip's (hapex.core.tip_evidence; the
+            # directional prober confirms it with a second direction).
+            evident = self.tip_evident(out.contact.lateral_n, out.contact.axial_n)
+            if evident and target_cell is not None and self.map.is_unknown(target_cell):
                 self.classify(target_cell, CellState.OCCUPIED)
             await self._retract(back, leaving)
             self.current = plan.cell(first + 1) if first + 1 < plan.above_h else None
             if tip is None:
                 return DescentOutcome(ProbeReason.NO_SAFE_DESCENT, "contact without a tip position")
             t = (float(tip[0]), float(tip[1]), float(tip[2]))
-            return DescentOutcome(ProbeReason.CONTACT, f"contact at {t[2]:.4f} m (tip)", t)
+            return DescentOutcome(
+                ProbeReason.CONTACT, f"contact at {t[2]:.4f} m (tip)", t,
+                tip_evident=evident, cell=target_cell,
+            )  # fmt: skip
         self._check_abort(out)
         ev = out.stop
         await self._retract(back, leaving)

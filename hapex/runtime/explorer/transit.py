@@ -8,6 +8,10 @@ from hapex.core.transit_shortcut import farthest_corner
 from hapex.runtime.explorer.retract import RetractMixin
 from hapex.runtime.motion import MoveKind
 
+# How near the stick may be to a cell not known free at a transit's start for the retract back
+# there to open that cell to it (a tenth of the stop's overtravel budget).
+RETRACT_GRAZE_M = 0.0005
+
 
 class TransitMixin(RetractMixin):
     async def _transit_to(self, step: Step) -> bool:
@@ -32,6 +36,12 @@ class TransitMixin(RetractMixin):
             if chk is not None and not chk.ok:
                 self._defer(step.target, f"transit {a}->{b} refused: {chk.detail}")
                 return False
+            # What the stick grazes where the segment starts: the retract back there follows
+            # the line it came by, but not to the tenth of a millimetre (the stick's axis
+            # tracks within a fraction of a degree), and a stick tangent to an occupied cell
+            # at the start was refused on the way back (box family seed 6, a transit stopped
+            # 5 cm on: "retract did not get back: tool_stick with cell (4, 1, 2)", exit 4).
+            grazed = self._stick_cells_now(RETRACT_GRAZE_M)
             out = await self._line(target, self.transit_speed_mps, MoveKind.TRANSIT)
             for c, d in zip(corners[i : i + k], corners[i + 1 : i + k + 1], strict=True):
                 self.result.transit_cells += sum(abs(x - y) for x, y in zip(c, d, strict=True))
@@ -46,7 +56,7 @@ class TransitMixin(RetractMixin):
                 self._defer(
                     step.target, f"transit {a}->{b} stopped: {out.stop.detail if out.stop else ''}"
                 )
-                await self._retract(self.center(a))
+                await self._retract(self.center(a), grazed)
                 return False
             self.current = b
         return True

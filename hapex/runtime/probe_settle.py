@@ -1,0 +1,92 @@
+"""How one request's descents at several stick directions settle into its answer
+(:mod:`hapex.runtime.probe_directions`; what a contact proves: :mod:`hapex.core.tip_evidence`)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
+from hapex.core.descent import ProbeReason
+from hapex.core.grid import CellState
+from hapex.core.tip_evidence import Observation, TipEvidence
+from hapex.runtime.probe_answer import ProbeAnswer
+
+if TYPE_CHECKING:
+    from hapex.runtime.probe_directions import DirectionalProber
+
+# Answers another direction may improve on.
+RETRY = (ProbeReason.NO_SAFE_DESCENT, ProbeReason.NO_SAFE_APPROACH)
+
+
+def settle(
+    dp: DirectionalProber,
+    at_m: tuple[float, float],
+    evidence: TipEvidence,
+    answers: list[tuple[ProbeAnswer, Observation | None, int | None]],
+) -> ProbeAnswer:
+    """The request's answer from its attempts: the confirmed contact (its cell occupied,
+    the contacts of the other descents relabelled ``descent_unconfirmed``), else the best
+    answer without a contact, else the unconfirmed contact."""
+    standing = {id(o) for o in evidence.standing}
+    agreeing = [
+        (a, o) for a, o, _ in answers
+        if o is not None and id(o) in standing and evidence.confirmed_tip_z_m is not None
+    ]  # fmt: skip
+    for _a, o, point in answers:
+        if point is None or (o is not None and any(o is b for _, b in agreeing)):
+            continue
+        dp.contact_points[point] = replace(dp.contact_points[point], kind="descent_unconfirmed")
+    if agreeing:
+        lowest = min(agreeing, key=lambda ao: ao[1].tip_z_m)[0]
+        for a, _ in agreeing:
+            c = a.contact_cell
+            if c is not None and dp.map.is_unknown(c):
+                dp.probers[dp.current].classify(c, CellState.OCCUPIED)
+        lowest.confirmed_by = [a.direction_deg for a, _ in agreeing if a.direction_deg]
+        n = len(lowest.confirmed_by)
+        lowest.detail += (
+            f"; confirmed by {n} directions" if n > 1 else "; the stick straight down, axial"
+        )
+        return lowest
+    others = [a for a, _, _ in answers if a.reason is not ProbeReason.CONTACT]
+    best: ProbeAnswer | None = None
+    for a in others:
+        if best is None or _better(a, best):
+            best = a
+    cand = evidence.candidate
+    if cand is not None and (best is None or best.reason in RETRY):
+        a = next(a for a, o, _ in answers if o is cand)
+        return ProbeAnswer(
+            at_m, None, ProbeReason.UNCONFIRMED,
+            f"a contact at {cand.tip_z_m:.4f} m (tip) that no second direction could check:"
+            " the stick's side may have touched; the terrain here is no higher",
+            a.column, a.contact_tip_m, lowest_m=cand.tip_z_m, line_m=a.line_m,
+            direction_deg=a.direction_deg,
+        )  # fmt: skip
+    if best is None:
+        best = ProbeAnswer(at_m, None, ProbeReason.NO_SAFE_APPROACH, "could not turn the tool")
+    return best
+
+
+def observation(
+    direction: int, ans: ProbeAnswer, lowest_m: float, tilted: bool
+) -> Observation | None:
+    """What one descent says at the point (:class:`Observation`), or None (it never got onto
+    the line)."""
+    if ans.reason is ProbeReason.CONTACT and ans.contact_tip_m is not None:
+        z = float(ans.contact_tip_m[2])
+        return Observation(direction, z, True, ans.tip_evident, tilted)
+    low = ans.lowest_m if ans.lowest_m is not None else lowest_m
+    if math.isfinite(low):
+        return Observation(direction, float(low), False, tilted=tilted)
+    return None
+
+
+def _better(a: ProbeAnswer, b: ProbeAnswer) -> bool:
+    """An answer with a reason beats one without; else the one that got lower."""
+    if (a.reason in RETRY) != (b.reason in RETRY):
+        return b.reason in RETRY
+    la = a.lowest_m if a.lowest_m is not None else float("inf")
+    lb = b.lowest_m if b.lowest_m is not None else float("inf")
+    return la < lb

@@ -1,0 +1,101 @@
+"""Was it the tip? (hapex.core.tip_evidence): the directions that may descend, the contact that
+confirms itself, and what several descents at one point settle."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hapex.core.tip_evidence import (
+    CONFIRM_TOLERANCE_M,
+    Observation,
+    TipEvidence,
+    Verdict,
+    descent_pitch_refusal,
+    tip_evident,
+)
+
+
+def _axis(pitch_deg: float, yaw_deg: float) -> np.ndarray:
+    p, y = math.radians(pitch_deg), math.radians(yaw_deg)
+    return np.array([math.cos(p) * math.cos(y), math.cos(p) * math.sin(y), -math.sin(p)])
+
+
+def test_a_stick_pointing_up_does_not_descend() -> None:
+    for pitch in (-15.0, -1.0):
+        why = descent_pitch_refusal(_axis(pitch, 45.0), 0.0)
+        assert why is not None and "root" in why
+    for pitch in (0.0, 15.0, 30.0, 90.0):
+        assert descent_pitch_refusal(_axis(pitch, -30.0), 0.0) is None
+    assert descent_pitch_refusal(_axis(10.0, 0.0), 15.0) is not None  # as a profile sets it
+
+
+def test_only_an_axial_push_on_a_stick_pointing_straight_down_confirms_itself() -> None:
+    down = _axis(90.0, 0.0)
+    assert tip_evident(down, lateral_n=0.4, axial_n=4.1, axial_max_deg=10.0)
+    assert not tip_evident(down, lateral_n=2.1, axial_n=0.3, axial_max_deg=10.0)  # a side
+    assert tip_evident(_axis(82.0, 0.0), 1.0, 4.0, 10.0)
+    # tilted 30 degrees down, a tip on a flat top pushes mostly sideways: no proof by itself
+    assert not tip_evident(_axis(30.0, 30.0), 2.0, 1.2, 10.0)
+    assert not tip_evident(_axis(70.0, 30.0), 1.0, 4.0, 10.0)
+
+
+def test_one_contact_waits_for_a_second_direction() -> None:
+    ev = TipEvidence()
+    ev.add(Observation(0, -0.0287, True))
+    assert ev.verdict is Verdict.OPEN and ev.confirmed_tip_z_m is None
+    assert ev.candidate is not None and ev.candidate.tip_z_m == -0.0287
+    ev.add(Observation(0, -0.0290, True))  # the same direction again proves nothing
+    assert ev.confirmed_tip_z_m is None
+
+
+def test_two_directions_that_agree_confirm_the_lower_contact() -> None:
+    ev = TipEvidence()
+    ev.add(Observation(0, 0.0068, True))
+    ev.add(Observation(3, 0.0068 - 0.8 * CONFIRM_TOLERANCE_M, True))
+    assert ev.verdict is Verdict.CONFIRMED
+    assert ev.confirmed_tip_z_m == pytest.approx(0.0068 - 0.8 * CONFIRM_TOLERANCE_M)
+    assert ev.refuted == []
+
+
+def test_a_lower_contact_or_a_lower_pass_shows_the_higher_contact_was_the_side() -> None:
+    ev = TipEvidence()
+    ev.add(Observation(0, -0.0287, True))
+    ev.add(Observation(1, -0.0374, True))  # lower by more than the tolerance
+    assert ev.confirmed_tip_z_m is None
+    assert [o.tip_z_m for o in ev.refuted] == [-0.0287]
+    assert ev.candidate is not None and ev.candidate.tip_z_m == -0.0374
+    ev.add(Observation(2, -0.093, False))  # a third went to the grid's bottom untouched
+    assert ev.candidate is None and ev.confirmed_tip_z_m is None
+    assert len(ev.refuted) == 2
+    assert ev.lowest_passed_m == -0.093
+
+
+def test_a_higher_contact_does_not_confirm_nor_unseat_a_lower_one() -> None:
+    ev = TipEvidence()
+    ev.add(Observation(0, -0.0416, True))
+    ev.add(Observation(1, -0.0218, True))
+    assert ev.confirmed_tip_z_m is None
+    assert ev.candidate is not None and ev.candidate.tip_z_m == -0.0416
+    ev.add(Observation(2, -0.0410, True))
+    assert ev.confirmed_tip_z_m == -0.0416
+
+
+def test_an_axial_contact_straight_down_stands_alone() -> None:
+    ev = TipEvidence()
+    ev.add(Observation(4, 0.1201, True, evident=True))
+    assert ev.confirmed_tip_z_m == 0.1201
+
+
+def test_two_level_sticks_do_not_confirm_each_other() -> None:
+    """A level stick's side lies flat on a box top under its body and reads the top's very
+    height: two level sticks over one top agree on it though the tip hangs over the floor."""
+    ev = TipEvidence()
+    ev.add(Observation(0, -0.0846, True, tilted=False))
+    assert not ev.confirms(tilted=False) and ev.confirms(tilted=True)
+    ev.add(Observation(1, -0.0846, True, tilted=False))
+    assert ev.confirmed_tip_z_m is None
+    ev.add(Observation(2, -0.0851, True, tilted=True))
+    assert ev.confirmed_tip_z_m == -0.0851
