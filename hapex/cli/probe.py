@@ -52,14 +52,15 @@ def read_points(path: Path) -> list[tuple[float, float]]:
             raise ConfigError(f"request file {path} is not valid JSON: {e.msg}") from None
         out = []
         for n, item in enumerate(data if isinstance(data, list) else [None]):
-            ok = (
-                isinstance(item, list)
-                and len(item) == 2
-                and all(isinstance(v, int | float) and not isinstance(v, bool) for v in item)
-            )
-            if not ok or not all(math.isfinite(v) for v in item):
-                raise ConfigError(f"request file {path}: entry {n + 1} is not [x, y] in metres")
-            out.append((float(item[0]), float(item[1])))
+            bad = ConfigError(f"request file {path}: entry {n + 1} is not [x, y] in metres")
+            if not isinstance(item, list) or len(item) != 2:
+                raise bad
+            if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in item):
+                raise bad
+            x, y = float(item[0]), float(item[1])
+            if not (math.isfinite(x) and math.isfinite(y)):
+                raise bad
+            out.append((x, y))
         return out
     points = []
     for n, line in enumerate(text.splitlines(), start=1):
