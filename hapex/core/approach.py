@@ -103,7 +103,40 @@ def check_line(
     clearance_m: float = PLAN_CLEARANCE_M,
 ) -> LineCheck:
     """Follow the tip from where ``q_start`` puts it to ``p_to`` and check every step, each
-    capsule ``clearance_m`` clear of everything not open to it."""
+    capsule ``clearance_m`` clear of everything not open to it. The same question asked again
+    while the scene's obstacle cells are unchanged gets the same answer from the scene's memo
+    (:mod:`hapex.core.answer_memo`), its joints a copy."""
+    memo = scene.answers if scene is not None else None
+    if memo is None:
+        return _check_line(
+            model, scene, q_start, p_to, open_cells, step_m, max_joint_step_rad, sigma_min,
+            clearance_m,
+        )  # fmt: skip
+    q0, p1 = np.asarray(q_start, dtype=float), np.asarray(p_to, dtype=float)
+    key = (
+        "line", q0.shape, q0.tobytes(), p1.shape, p1.tobytes(), frozenset(open_cells), step_m,
+        max_joint_step_rad, sigma_min, clearance_m,
+    )  # fmt: skip
+    got = memo.get(model, key)
+    if got is None:
+        got = _check_line(
+            model, scene, q0, p1, open_cells, step_m, max_joint_step_rad, sigma_min, clearance_m
+        )
+        memo.put(model, key, got)
+    return got if got.q_end is None else replace(got, q_end=got.q_end.copy())
+
+
+def _check_line(
+    model: Any,
+    scene: CollisionScene | None,
+    q_start: np.ndarray,
+    p_to: np.ndarray,
+    open_cells: Collection[Index],
+    step_m: float,
+    max_joint_step_rad: float,
+    sigma_min: float,
+    clearance_m: float,
+) -> LineCheck:
     p_from = np.asarray(model.fk_tip(q_start)[:3, 3], dtype=float)
     p_to = np.asarray(p_to, dtype=float)
     dist = float(np.linalg.norm(p_to - p_from))

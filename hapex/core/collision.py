@@ -21,6 +21,7 @@ from typing import Any, Protocol
 import fcl
 import numpy as np
 
+from hapex.core.answer_memo import AnswerMemo
 from hapex.core.collision_memo import ClearMemo
 from hapex.core.collision_screen import (
     SCREEN_FINE_STEP_M,
@@ -150,6 +151,7 @@ class CollisionScene:
         # Capsules known clear (hapex/core/collision_memo.py), and which capsules are the
         # stick's; the grid's box, every cell box inside it.
         self._memo = ClearMemo()
+        self.answers = AnswerMemo()  # whole checks' answers while the obstacle cells stay
         self._stick_of: dict[tuple[str, int, float], bool] = {}
         if grid is not None:
             origin = np.asarray(grid.origin_m, dtype=float)
@@ -167,6 +169,7 @@ class CollisionScene:
         if index in self._blocked:
             self._blocked.remove(index)
             self._mask[index] = False
+            self.answers.clear()
             self._cells_manager.unregisterObject(self._cell_objects[index])
             self._cells_manager.update()
 
@@ -176,6 +179,7 @@ class CollisionScene:
             self._blocked.add(index)
             self._mask[index] = True
             self._memo.clear()
+            self.answers.clear()
             self._cells_manager.registerObject(self._cell_objects[index])
             self._cells_manager.update()
 

@@ -13,6 +13,8 @@ from collections import deque
 from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from hapex.core.approach import check_joint_path, planned_capsules
 from hapex.core.collision import CollisionScene
 from hapex.core.grid import GridSpec, Index
@@ -24,16 +26,27 @@ from hapex.core.reach import ReachMap
 def passable_cells(
     free: Iterable[Index], reach: ReachMap, model: object, scene: CollisionScene | None
 ) -> frozenset[Index]:
-    """The ``free`` cells in reach whose reach-table pose collides with nothing not known free."""
+    """The ``free`` cells in reach whose reach-table pose collides with nothing not known free
+    (each pose's answer kept in the scene's memo while its obstacle cells stay:
+    :mod:`hapex.core.answer_memo`)."""
     out = set()
     for c in free:
         q = reach.q_of(c) if reach.is_in_reach(c) else None
         if q is None:
             continue
-        if scene is not None and scene.check_open(planned_capsules(model, q), ()).collides:
+        if scene is not None and not _pose_clear(scene, model, np.asarray(q, dtype=float)):
             continue
         out.add(c)
     return frozenset(out)
+
+
+def _pose_clear(scene: CollisionScene, model: object, q: np.ndarray) -> bool:
+    key = ("pose clear", q.shape, q.tobytes())
+    clear = scene.answers.get(model, key)
+    if clear is None:
+        clear = not scene.check_open(planned_capsules(model, q), ()).collides
+        scene.answers.put(model, key, clear)
+    return bool(clear)
 
 
 def bfs_parents(

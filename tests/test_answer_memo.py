@@ -1,0 +1,114 @@
+"""The scene's memo of whole answers (hapex/core/answer_memo.py): performance only, so every
+answer served must be the one the computation gives for the scene as it is now (issue 9,
+seventh session). Pure geometry on the 10x10x6 grid of profile ``sim``. About a second."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from functools import lru_cache
+from types import SimpleNamespace
+
+import numpy as np
+from simrig import grid, profile
+
+from hapex.core import approach
+from hapex.core.approach import LineCheck, check_line
+from hapex.core.collision import CollisionScene
+from hapex.core.grid import Index
+from hapex.core.kinematics import ArmModel
+from hapex.core.passable import passable_cells
+
+G = grid((10, 10, 6))
+# The straight-forward direction at row h = 3 (tests/test_plan_clearance.py): the line from
+# (6, 3, 4) to (6, 3, 5) passes, but for the tool sensor's planning clearance to (5, 2, 1).
+FORWARD_SEED = [3.044, 4.382, 0.994, 2.21, 2.287, 3.856]
+BLOCKER: Index = (5, 2, 1)
+
+
+@lru_cache(maxsize=1)
+def model() -> ArmModel:
+    """The arm with the stick straight forward (pitch and yaw 0)."""
+    prof = profile()
+    return ArmModel.from_profile(replace(prof, tool=prof.tool.at_orientation(0.0, 0.0, 0.0)))
+
+
+def _at(cell: Index) -> np.ndarray:
+    ik = model().ik_tip(np.asarray(G.center_m(cell)), np.asarray(FORWARD_SEED))
+    assert ik.converged
+    return np.asarray(ik.q)
+
+
+def _scene(not_free: set[Index]) -> CollisionScene:
+    lo, hi = model().body_box()
+    scene = CollisionScene(G, lo, hi, body_exempt=model().body_exempt_capsules())
+    scene.sync_free(set(G.indices()) - not_free)
+    return scene
+
+
+def _same(a: LineCheck, b: LineCheck) -> bool:
+    ends = (a.q_end is None and b.q_end is None) or (
+        a.q_end is not None and b.q_end is not None and a.q_end.tobytes() == b.q_end.tobytes()
+    )
+    return ends and (a.ok, a.reason, a.detail, a.fraction, a.blocking) == (
+        b.ok, b.reason, b.detail, b.fraction, b.blocking
+    )  # fmt: skip
+
+
+def _plain(scene: CollisionScene, q: np.ndarray, to: np.ndarray, **kw: float) -> LineCheck:
+    """The line's answer computed, without the memo."""
+    args = {"step_m": 0.005, "max_joint_step_rad": 0.15, "sigma_min": 0.02}
+    args["clearance_m"] = approach.PLAN_CLEARANCE_M
+    args.update(kw)
+    return approach._check_line(model(), scene, q, to, (), **args)
+
+
+def test_a_line_asked_again_gets_the_computed_answer_until_the_scene_changes() -> None:
+    m = model()
+    q = _at((6, 3, 4))
+    to = np.asarray(G.center_m((6, 3, 5)))
+    scene = _scene({BLOCKER})
+    refused = check_line(m, scene, q, to)
+    assert not refused.ok and f"cell {BLOCKER}" in refused.detail
+    again = check_line(m, scene, q.copy(), to.copy())
+    assert scene.answers.served == 1  # the second question was not computed again
+    assert _same(again, refused) and _same(again, _plain(scene, q, to))
+    # Other arguments are other questions.
+    passed = check_line(m, scene, q, to, clearance_m=0.0)
+    assert passed.ok and scene.answers.served == 1
+    assert _same(passed, _plain(scene, q, to, clearance_m=0.0))
+    # A served answer's joints are a copy: changing them changes no later answer.
+    served = check_line(m, scene, q, to, clearance_m=0.0)
+    assert scene.answers.served == 2 and served.q_end is not passed.q_end
+    assert served.q_end is not None
+    served.q_end[:] = 0.0
+    assert _same(check_line(m, scene, q, to, clearance_m=0.0), passed)
+    # The blocking cell made free: the memo is empty, the line passes as computed now.
+    scene.set_free(BLOCKER)
+    assert len(scene.answers) == 0
+    now = check_line(m, scene, q, to)
+    assert now.ok and _same(now, _plain(scene, q, to))
+    # And an obstacle again: refused again, as computed.
+    scene.set_obstacle(BLOCKER)
+    assert _same(check_line(m, scene, q, to), refused)
+
+
+def test_passable_cells_from_the_memo_are_those_a_fresh_scene_computes() -> None:
+    m = model()
+    cells = [(i, 3, 5) for i in range(3, 8)] + [(6, 3, 4), (6, 4, 4), (6, 2, 4)]
+    poses = {c: _at(c) for c in cells}
+    reach = SimpleNamespace(q_of=poses.get, is_in_reach=lambda c: c in poses)
+    not_free = {(5, 2, 2), (5, 2, 3), (6, 2, 3), BLOCKER}
+    scene = _scene(not_free)
+    first = passable_cells(cells, reach, m, scene)  # type: ignore[arg-type]
+    served = scene.answers.served
+    assert passable_cells(cells, reach, m, scene) == first  # type: ignore[arg-type]
+    assert scene.answers.served == served + len(cells)
+    assert first == passable_cells(cells, reach, m, _scene(not_free))  # type: ignore[arg-type]
+    # Cells under the poses made obstacles: answers as a fresh scene with them gives.
+    for extra in ((6, 3, 4), (6, 4, 4), (5, 3, 5)):
+        not_free.add(extra)
+        scene.set_obstacle(extra)
+        got = passable_cells(cells, reach, m, scene)  # type: ignore[arg-type]
+        assert got == passable_cells(cells, reach, m, _scene(not_free))  # type: ignore[arg-type]
+        assert got != first
+    assert not passable_cells(cells, reach, m, _scene(set(G.indices())))  # type: ignore[arg-type]
