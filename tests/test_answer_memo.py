@@ -1,15 +1,19 @@
-"""The scene's memo of whole answers (hapex/core/answer_memo.py): performance only, so every
-answer served must be the one the computation gives for the scene as it is now (issue 9,
-seventh session). Pure geometry on the 10x10x6 grid of profile ``sim``. About a second."""
+"""The scene's memo of whole answers (hapex/core/answer_memo.py) and the collector's freeze
+after each move (hapex/runtime/motion/collector.py): performance only, so every answer served
+must be the one the computation gives for the scene as it is now (issue 9, seventh session).
+Pure geometry on the 10x10x6 grid of profile ``sim`` for the memo; the simulated rig for the
+collector. About a second."""
 
 from __future__ import annotations
 
+import gc
 from dataclasses import replace
 from functools import lru_cache
 from types import SimpleNamespace
 
 import numpy as np
-from simrig import grid, profile
+from simrig import grid, make_rig, profile, ready_q, run_on
+from simrig import model as model_of_rig
 
 from hapex.core import approach
 from hapex.core.approach import LineCheck, check_line
@@ -17,6 +21,7 @@ from hapex.core.collision import CollisionScene
 from hapex.core.grid import Index
 from hapex.core.kinematics import ArmModel
 from hapex.core.passable import passable_cells
+from hapex.runtime.motion import MoveKind
 
 G = grid((10, 10, 6))
 # The straight-forward direction at row h = 3 (tests/test_plan_clearance.py): the line from
@@ -112,3 +117,22 @@ def test_passable_cells_from_the_memo_are_those_a_fresh_scene_computes() -> None
         assert got == passable_cells(cells, reach, m, _scene(not_free))  # type: ignore[arg-type]
         assert got != first
     assert not passable_cells(cells, reach, m, _scene(set(G.indices())))  # type: ignore[arg-type]
+
+
+def test_what_a_move_leaves_alive_is_frozen_until_the_rig_stops() -> None:
+    rig, clock = make_rig(q0=ready_q())
+    start = np.asarray(model_of_rig().fk_tip(ready_q())[:3, 3])
+    frozen: list[int] = []
+
+    async def body() -> None:
+        frozen.append(gc.get_freeze_count())
+        out = await rig.executor.move_line(start + np.array([0.0, 0.03, 0.0]), 0.05, MoveKind.JOG)
+        assert out.reached, out.stop
+        frozen.append(gc.get_freeze_count())
+
+    gc.unfreeze()
+    run_on(rig, clock, body)
+    # The move's survivors (among them its force samples) left the collector's generations.
+    assert len(rig.samples) > 100
+    assert frozen[1] >= frozen[0] + len(rig.samples)
+    assert gc.get_freeze_count() == 0  # the rig's stop returned them

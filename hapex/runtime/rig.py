@@ -40,7 +40,7 @@ from hapex.core.tool_load import joint_deflection
 from hapex.runtime.clock import Clock
 from hapex.runtime.contact import Compensator, ContactMonitor, raw_forces
 from hapex.runtime.motion import MotionExecutor
-from hapex.runtime.motion.collector import freeze_after_setup
+from hapex.runtime.motion.collector import freeze_after_setup, thaw_after_run
 from hapex.runtime.motion.identified import apply_identified_arm
 from hapex.runtime.retare import TareRecord
 from hapex.runtime.rig_tasks import FIRMWARE_PHASE_S, PACER_PHASE_S, RigTasks
@@ -284,8 +284,11 @@ class Rig(RigTasks):
             self.arm.stop()
         except DriverError:
             pass
-        self.arm.close()
-        await self.sensor.close()
+        try:
+            self.arm.close()
+            await self.sensor.close()
+        finally:
+            thaw_after_run()  # what the moves froze (hapex.runtime.motion.collector)
 
     async def __aenter__(self) -> Rig:
         try:

@@ -5,7 +5,9 @@
   (:func:`hapex.runtime.realtime.realtime_while`); at rest, where the explorer plans, the
   thread runs under the normal policy.
 
-On the simulated clock (which waits for computation) neither applies.
+On the simulated clock (which waits for computation) neither applies. On both, what is alive
+when the move ends joins the collector's permanent generation
+(:func:`hapex.runtime.motion.collector.freeze_after_move`).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 from hapex.runtime.clock import Clock
-from hapex.runtime.motion.collector import paused_while_moving
+from hapex.runtime.motion.collector import freeze_after_move, paused_while_moving
 from hapex.runtime.realtime import realtime_while
 
 
@@ -22,7 +24,13 @@ from hapex.runtime.realtime import realtime_while
 def moving(clock: Clock) -> Iterator[None]:
     """The block is a move: see the module's text. Nested blocks are fine."""
     if clock.simulated:
-        yield
+        try:
+            yield
+        finally:
+            freeze_after_move()
         return
     with paused_while_moving(True), realtime_while(getattr(clock, "scheduling", None)):
-        yield
+        try:
+            yield
+        finally:
+            freeze_after_move()  # before the collector is enabled again
