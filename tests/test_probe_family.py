@@ -202,3 +202,34 @@ def test_a_contact_of_the_sticks_side_is_not_taken_for_the_terrain() -> None:
     from hapex.sim.audit import arm_world_contacts
 
     assert arm_world_contacts(model(), (p.q_rad for p in rig.executor.trajectory), world) == []
+
+
+def test_a_retract_that_ends_still_pressed_backs_off_further() -> None:
+    """Box family seed 2: the stick came to rest at a launch cell's centre pressed (2.0 N)
+    against a sliver of a box at the grid's near face, off the cell's probe line. In this order
+    of requests the next transit from there stopped the run at once ("force while stationary
+    ... before the transit moved", exit 4); in the bench's order a probe met it 0.3 mm into its
+    move and, backed out to the launch point, still pressed ("force still above threshold after
+    retract"). Now the stick backs off the way its last move came, a few millimetres, checked
+    as every move, and the run answers all three requests right."""
+    from hapex.sim.box_worlds import box_world
+
+    g = grid(SHAPE)
+    world, requests = box_world(g, 2)
+    rig, clock = make_rig(world, g)
+    dp = DirectionalProber(rig, g, passes(), ExplorationMap(g))
+
+    async def body():  # type: ignore[no-untyped-def]
+        async with rig:
+            return [await dp.answer(r.at_m, i) for i, r in enumerate(requests)]
+
+    answers = clock.run(body())
+    assert any("backed off" in r for r in dp.result.refusals)  # the case was met
+    for r, a in zip(requests, answers, strict=True):
+        if r.top_m is None:
+            assert a.reason is ProbeReason.NO_CONTACT, a.detail
+        else:
+            assert a.elevation_m == pytest.approx(r.top_m, abs=0.01), a.detail
+    from hapex.sim.audit import arm_world_contacts
+
+    assert arm_world_contacts(model(), (p.q_rad for p in rig.executor.trajectory), world) == []

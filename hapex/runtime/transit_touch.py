@@ -23,7 +23,10 @@ the explorer's one-line move for every transit that ends on a contact):
 What stays a stop (:class:`~hapex.runtime.explorer.ExploreAborted`, the arm at rest first):
 
 - a force while the arm had not moved from the move's start (less than
-  :data:`STATIONARY_M`): nothing the stick's motion met, so nothing to place;
+  :data:`STATIONARY_M`): nothing the stick's motion met, so nothing to place; unless backing
+  a few millimetres the way the last move came frees the stick
+  (:meth:`~hapex.runtime.explorer.retract.RetractMixin.ease_off`: it came to rest pressed
+  against a sliver its last move met), when the caller re-plans;
 - a touch outside the grid, or in a cell the map does not hold free: the map cannot hold it;
 - a touch within :data:`SAME_PLACE_M` of an earlier transit touch of the run: the first one's
   correction keeps every later transit's stick out of its cell, so meeting the same point
@@ -81,6 +84,8 @@ async def on_transit_touch(ex: RetractMixin, out: MoveOutcome) -> None:
     cell = touched_cell(ex, out)
     if float(np.linalg.norm(np.asarray(tip) - np.asarray(out.start_m))) < STATIONARY_M:
         ex._record_contact(out, None)
+        if await ex.ease_off():
+            return  # off what pressed the stick at rest; the caller re-plans
         raise ExploreAborted(
             StopReason.CONTACT,
             f"force while stationary at {at} m (before the transit moved): {force}",

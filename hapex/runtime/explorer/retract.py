@@ -12,6 +12,10 @@ from hapex.runtime.explorer.bookkeeping import ExplorerCore
 from hapex.runtime.explorer.status import ExploreAborted
 from hapex.runtime.motion import MoveKind, MoveOutcome
 
+# How far on a retract goes, past where the move started, when the stick still presses there
+# (see RetractMixin._back_off): a third of the stick's radius a step, to 1 cm.
+BACK_OFF_STEPS_M = (0.002, 0.004, 0.007, 0.010)
+
 
 class RetractMixin(ExplorerCore):
     async def _line(
@@ -20,6 +24,10 @@ class RetractMixin(ExplorerCore):
         """Every one-line move; a transit that ends on a stick contact is handled as a touch
         (recorded, its cell corrected, backed out: :mod:`hapex.runtime.transit_touch`)."""
         out = await super()._line(target_m, speed, kind, open_cells, **kw)
+        # The last line move that moved (a millimetre or more; start, where it came to rest):
+        # the way back off a force found at rest (ease_off).
+        if float(np.linalg.norm(np.asarray(out.end_m) - np.asarray(out.start_m))) >= 0.001:
+            self._last_moved = (np.asarray(out.start_m, float), np.asarray(out.end_m, float))
         if kind is MoveKind.TRANSIT and out.contact is not None:
             from hapex.runtime.transit_touch import on_transit_touch
 
@@ -42,8 +50,59 @@ class RetractMixin(ExplorerCore):
                 ev.reason if ev else StopReason.TRACKING_ERROR,
                 f"retract did not get back: {ev.detail if ev else ''}",
             )
-        if self.rig.monitor.over_threshold:
+        if self.rig.monitor.over_threshold and not await self._back_off(out, leaving):
             raise ExploreAborted(StopReason.CONTACT, "force still above threshold after retract")
+
+    async def _back_off(self, out: MoveOutcome, leaving: frozenset[Index]) -> bool:
+        """Still pressed after backing out to where the move started: the stick rests there
+        against something (a sliver of a box in a cell held free, tangent to the stick at the
+        cell's centre: box family seed 2, a probe that met it 0.3 mm into its move, the run
+        stopped). On along the retract's own line (:meth:`_ease_along`)."""
+        return await self._ease_along(
+            np.asarray(out.target_m, float) - np.asarray(out.start_m, float), leaving
+        )
+
+    async def ease_off(self) -> bool:
+        """A force over the thresholds with the arm at rest before a move moved: the stick
+        came to rest pressed against something its last move met (the same sliver, a transit
+        from that cell: the run stopped "force while stationary"). Back the way the last line
+        move that moved came (:meth:`_ease_along`); False if it did not end here."""
+        last = getattr(self, "_last_moved", None)
+        if last is None:
+            return False
+        start, end = last
+        if float(np.linalg.norm(self.rig.executor.tip_m() - end)) > 0.002:
+            return False
+        return await self._ease_along(start - end, frozenset())
+
+    async def _ease_along(self, u: np.ndarray, leaving: frozenset[Index]) -> bool:
+        """From where the tip rests, on along ``u``, ``BACK_OFF_STEPS_M`` at most, each step
+        checked as every move is, until the force is under the thresholds; False if it is not
+        (the run stops then, as before)."""
+        n = float(np.linalg.norm(u))
+        if n < 1e-4:
+            return False
+        u = u / n
+        here = self.rig.executor.tip_m()
+        for d_m in BACK_OFF_STEPS_M:
+            p = here + d_m * u
+            if not self._precheck(p, leaving).ok:
+                return False
+            self._reset_latch()
+            self.status.phase = "back off"
+            more = await self.rig.executor.move_line(
+                p, self.retract_speed_mps, MoveKind.RETRACT, leaving | self._stick_cells_now()
+            )
+            self._check_abort(more)
+            if not more.reached:
+                return False
+            if not self.rig.monitor.over_threshold:
+                self.result.refusals.append(
+                    f"backed off {1000 * d_m:.0f} mm: the stick pressed at rest"
+                )
+                self._reset_latch()
+                return True
+        return False
 
     def _stick_cells_now(self, margin_m: float = 0.0) -> frozenset[Index]:
         """The cells not known free the stick overlaps (or comes within ``margin_m`` of) where
