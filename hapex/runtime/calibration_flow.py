@@ -99,7 +99,13 @@ class SampleRecorder:
             if self._error is not None:
                 raise self._error
             if self._buf and self._buf[-1].t_s >= t1:
-                return [s for s in self._buf if t0 <= s.t_s < t1]
+                got = [s for s in self._buf if t0 <= s.t_s < t1]
+                if got:
+                    return got
+                # Nothing stamped inside the window (the process was not run for longer than
+                # it: a loaded machine; the fit then crashed on an empty mean): measure again.
+                t0 = self.clock.now_s()
+                t1 = t0 + duration_s
             if self.clock.now_s() > give_up:
                 raise HardwareError(f"no samples from the sensor within {timeout_s:g} s")
             self._event.clear()
