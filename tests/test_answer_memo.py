@@ -16,7 +16,7 @@ from simrig import grid, make_rig, profile, ready_q, run_on
 from simrig import model as model_of_rig
 
 from hapex.core import approach
-from hapex.core.approach import LineCheck, check_line
+from hapex.core.approach import LineCheck, check_joint_path, check_line
 from hapex.core.collision import CollisionScene
 from hapex.core.grid import Index
 from hapex.core.kinematics import ArmModel
@@ -71,7 +71,7 @@ def test_a_line_asked_again_gets_the_computed_answer_until_the_scene_changes() -
     m = model()
     q = _at((6, 3, 4))
     to = np.asarray(G.center_m((6, 3, 5)))
-    scene = _scene({BLOCKER})
+    scene = _scene({BLOCKER, (0, 0, 0)})
     refused = check_line(m, scene, q, to)
     assert not refused.ok and f"cell {BLOCKER}" in refused.detail
     again = check_line(m, scene, q.copy(), to.copy())
@@ -87,14 +87,54 @@ def test_a_line_asked_again_gets_the_computed_answer_until_the_scene_changes() -
     assert served.q_end is not None
     served.q_end[:] = 0.0
     assert _same(check_line(m, scene, q, to, clearance_m=0.0), passed)
-    # The blocking cell made free: the memo is empty, the line passes as computed now.
-    scene.set_free(BLOCKER)
-    assert len(scene.answers) == 0
-    now = check_line(m, scene, q, to)
-    assert now.ok and _same(now, _plain(scene, q, to))
-    # And an obstacle again: refused again, as computed.
-    scene.set_obstacle(BLOCKER)
+    assert scene.answers.served == 3
+    # A cell made free: the passing line stands (served), the collision's refusal is computed
+    # again (the freed cell could have been its hit), and both are what the computation gives.
+    scene.set_free((0, 0, 0))
+    assert _same(check_line(m, scene, q, to, clearance_m=0.0), passed)
+    assert scene.answers.served == 4
     assert _same(check_line(m, scene, q, to), refused)
+    assert scene.answers.served == 4
+    # The blocking cell made free: the line passes now, as computed.
+    scene.set_free(BLOCKER)
+    now = check_line(m, scene, q, to)
+    assert now.ok and _same(now, _plain(scene, q, to)) and scene.answers.served == 4
+    # A cell an obstacle again: nothing stands; refused again, as computed.
+    scene.set_obstacle(BLOCKER)
+    assert len(scene.answers) == 0
+    assert _same(check_line(m, scene, q, to), refused) and scene.answers.served == 4
+    # A refusal for reach stands as cells are freed: the same answer, from the memo.
+    beyond = to + np.array([-0.3, 0.0, 0.3])
+    far = check_line(m, scene, q, beyond, clearance_m=0.0)
+    assert far.reason is approach.Refusal.OUT_OF_REACH
+    scene.set_free(BLOCKER)
+    assert _same(check_line(m, scene, q, beyond, clearance_m=0.0), far)
+    assert scene.answers.served == 5
+    assert _same(far, _plain(scene, q, beyond, clearance_m=0.0))
+
+
+def test_a_joint_path_asked_again_gets_the_computed_answer() -> None:
+    m = model()
+    here, there, side = _at((6, 3, 4)), _at((6, 3, 5)), _at((6, 4, 4))
+    scene = _scene({(6, 3, 5), BLOCKER})
+
+    def plain(a: np.ndarray, b: np.ndarray) -> LineCheck:
+        return approach._check_joint_path(m, scene, a, b, 0.02, approach.PLAN_CLEARANCE_M)
+
+    into = check_joint_path(m, scene, here, there)  # the stick ends in a cell not known free
+    assert not into.ok and "cell (6, 3, 5)" in into.detail
+    aside = check_joint_path(m, scene, here, side)
+    assert aside.ok
+    assert _same(check_joint_path(m, scene, here, there), into)
+    assert _same(check_joint_path(m, scene, here, side), aside)
+    assert scene.answers.served == 2
+    # A cell made free: the clear path stands (served), the refusal is computed again.
+    scene.set_free(BLOCKER)
+    assert _same(check_joint_path(m, scene, here, side), aside) and scene.answers.served == 3
+    assert _same(check_joint_path(m, scene, here, there), into) and scene.answers.served == 3
+    scene.set_free((6, 3, 5))
+    now = check_joint_path(m, scene, here, there)
+    assert now.ok and _same(now, plain(here, there)) and _same(aside, plain(here, side))
 
 
 def test_passable_cells_from_the_memo_are_those_a_fresh_scene_computes() -> None:
@@ -117,6 +157,15 @@ def test_passable_cells_from_the_memo_are_those_a_fresh_scene_computes() -> None
         assert got == passable_cells(cells, reach, m, _scene(not_free))  # type: ignore[arg-type]
         assert got != first
     assert not passable_cells(cells, reach, m, _scene(set(G.indices())))  # type: ignore[arg-type]
+    # Cells made free again: the clear poses' answers stand (served), the others are computed.
+    for freed in ((5, 3, 5), (6, 4, 4), (6, 3, 4)):
+        not_free.discard(freed)
+        scene.set_free(freed)
+        before = scene.answers.served
+        got = passable_cells(cells, reach, m, scene)  # type: ignore[arg-type]
+        assert got == passable_cells(cells, reach, m, _scene(not_free))  # type: ignore[arg-type]
+        assert before < scene.answers.served < before + len(cells)
+    assert got == first
 
 
 def test_what_a_move_leaves_alive_is_frozen_until_the_rig_stops() -> None:

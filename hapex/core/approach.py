@@ -104,7 +104,7 @@ def check_line(
 ) -> LineCheck:
     """Follow the tip from where ``q_start`` puts it to ``p_to`` and check every step, each
     capsule ``clearance_m`` clear of everything not open to it. The same question asked again
-    while the scene's obstacle cells are unchanged gets the same answer from the scene's memo
+    gets the answer the scene's memo holds while it is sure to be the same
     (:mod:`hapex.core.answer_memo`), its joints a copy."""
     memo = scene.answers if scene is not None else None
     if memo is None:
@@ -122,7 +122,8 @@ def check_line(
         got = _check_line(
             model, scene, q0, p1, open_cells, step_m, max_joint_step_rad, sigma_min, clearance_m
         )
-        memo.put(model, key, got)
+        # Only a collision's refusal can change when a cell is made free.
+        memo.put(model, key, got, got.reason is not Refusal.NO_COLLISION_FREE_CONFIGURATION)
     return got if got.q_end is None else replace(got, q_end=got.q_end.copy())
 
 
@@ -191,9 +192,28 @@ def check_joint_path(
     """Check a joint move (a reorientation) the whole way: the straight joint-space path from
     ``q_from`` to ``q_to`` (continuous joints the short way), sampled every ``step_rad`` of the
     largest joint, against the scene with nothing open (arm, tool and stick all in known-free
-    space or outside the grid, ``clearance_m`` clear of the rest)."""
-    q0 = np.asarray(q_from, dtype=float)
-    delta = model.joint_delta(q0, np.asarray(q_to, dtype=float))
+    space or outside the grid, ``clearance_m`` clear of the rest). Asked again, the answer the
+    scene's memo holds while it is sure to be the same (:mod:`hapex.core.answer_memo`)."""
+    q0, q1 = np.asarray(q_from, dtype=float), np.asarray(q_to, dtype=float)
+    if scene is None:
+        return _check_joint_path(model, scene, q0, q1, step_rad, clearance_m)
+    key = ("joints", q0.shape, q0.tobytes(), q1.shape, q1.tobytes(), step_rad, clearance_m)
+    got = scene.answers.get(model, key)
+    if got is None:
+        got = _check_joint_path(model, scene, q0, q1, step_rad, clearance_m)
+        scene.answers.put(model, key, got, got.ok)  # only a collision refuses a joint path
+    return got if got.q_end is None else replace(got, q_end=got.q_end.copy())
+
+
+def _check_joint_path(
+    model: Any,
+    scene: CollisionScene | None,
+    q0: np.ndarray,
+    q_to: np.ndarray,
+    step_rad: float,
+    clearance_m: float,
+) -> LineCheck:
+    delta = model.joint_delta(q0, q_to)
     n = max(1, math.ceil(float(np.max(np.abs(delta))) / step_rad))
     for i in range(1, n + 1):
         s = i / n

@@ -151,7 +151,7 @@ class CollisionScene:
         # Capsules known clear (hapex/core/collision_memo.py), and which capsules are the
         # stick's; the grid's box, every cell box inside it.
         self._memo = ClearMemo()
-        self.answers = AnswerMemo()  # whole checks' answers while the obstacle cells stay
+        self.answers = AnswerMemo()  # whole checks' answers (hapex/core/answer_memo.py)
         self._stick_of: dict[tuple[str, int, float], bool] = {}
         if grid is not None:
             origin = np.asarray(grid.origin_m, dtype=float)
@@ -169,7 +169,7 @@ class CollisionScene:
         if index in self._blocked:
             self._blocked.remove(index)
             self._mask[index] = False
-            self.answers.clear()
+            self.answers.freed()
             self._cells_manager.unregisterObject(self._cell_objects[index])
             self._cells_manager.update()
 
@@ -179,7 +179,7 @@ class CollisionScene:
             self._blocked.add(index)
             self._mask[index] = True
             self._memo.clear()
-            self.answers.clear()
+            self.answers.blocked()
             self._cells_manager.registerObject(self._cell_objects[index])
             self._cells_manager.update()
 

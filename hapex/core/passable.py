@@ -27,7 +27,7 @@ def passable_cells(
     free: Iterable[Index], reach: ReachMap, model: object, scene: CollisionScene | None
 ) -> frozenset[Index]:
     """The ``free`` cells in reach whose reach-table pose collides with nothing not known free
-    (each pose's answer kept in the scene's memo while its obstacle cells stay:
+    (each pose's answer kept in the scene's memo while it is sure to stand:
     :mod:`hapex.core.answer_memo`)."""
     out = set()
     for c in free:
@@ -45,7 +45,7 @@ def _pose_clear(scene: CollisionScene, model: object, q: np.ndarray) -> bool:
     clear = scene.answers.get(model, key)
     if clear is None:
         clear = not scene.check_open(planned_capsules(model, q), ()).collides
-        scene.answers.put(model, key, clear)
+        scene.answers.put(model, key, clear, clear)  # clear stays clear as cells are freed
     return bool(clear)
 
 
