@@ -13,7 +13,7 @@ import pytest
 
 from hapex.config import PROFILES_DIR, load_profile
 from hapex.core.arm_urdf import collision_cylinders, profile_urdf_xml, read_urdf
-from hapex.core.kinematics import ArmModel, IKStatus, Part, wrap_pi
+from hapex.core.kinematics import ArmModel, IKStatus, Part, _norm, wrap_pi
 from hapex.errors import ConfigError
 
 HOME_DEG = (275.3, 167.6, 57.4, 240.8, 82.8, 75.8)
@@ -310,3 +310,17 @@ def test_joint_delta_compares_continuous_joints_modulo_2pi(model):
     d = np.degrees(model.joint_delta(a, b))
     assert d == pytest.approx([0.0, 10.0, -10.0, 0.0, -180.0, 0.0], abs=1e-9)
     assert float(np.degrees(wrap_pi(math.radians(190.0)))) == pytest.approx(-170.0)
+
+
+def test_the_ik_solvers_norm_is_numpys_to_the_bit():
+    """``_norm`` (the full-pose IK's error norms, issue 9 seventh session) gives the very
+    number ``np.linalg.norm`` gives, on 3-vectors from 1e-12 to 1e3 (the IK's position and
+    orientation errors) and on their slices of a 6-vector, as the solver takes them."""
+    rng = np.random.default_rng(11)
+    for scale in (1e-12, 1e-9, 1e-6, 1e-3, 1.0, 1e3):
+        e = rng.normal(scale=scale, size=(4000, 6))
+        for row in e:
+            for v in (row[:3], row[3:]):
+                assert _norm(v) == float(np.linalg.norm(v))
+    assert _norm(np.zeros(3)) == 0.0
+    assert math.isnan(_norm(np.array([np.nan, 0.0, 0.0])))

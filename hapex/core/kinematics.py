@@ -56,6 +56,13 @@ def wrap_pi(angle_rad: np.ndarray | float) -> np.ndarray:
     return (np.asarray(angle_rad, dtype=float) + math.pi) % TWO_PI - math.pi
 
 
+def _norm(v: np.ndarray) -> float:
+    """``float(np.linalg.norm(v))`` of a 1-D float vector, computed as numpy computes it
+    (``sqrt(v.dot(v))``: the same number) without its argument checks (3 us a call, six to
+    eight calls an IK solve)."""
+    return math.sqrt(v.dot(v))
+
+
 def _rot_y(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
@@ -387,14 +394,14 @@ class ArmModel:
         mu = 1.0
         evaluations = 1
         while evaluations < self.ik_max_iterations:
-            if np.linalg.norm(e[:3]) < tol_p and np.linalg.norm(e[3:]) < w * tol_r:
+            if _norm(e[:3]) < tol_p and _norm(e[3:]) < w * tol_r:
                 break
             J = pin.getFrameJacobian(self._model, self._data, self._tip_id, lwa) * weights[:, None]
             A, g = J.T @ J, J.T @ e
             improved = False
             while evaluations < self.ik_max_iterations and mu < 1e12:
                 dq = np.linalg.solve(A + (mu * 0.5 * cost + 1e-12) * eye, g)
-                step = float(np.max(np.abs(dq)))
+                step = float(abs(dq).max())  # np.max(np.abs(dq)): the same reduction
                 if step > self.ik_max_step_rad:
                     dq *= self.ik_max_step_rad / step
                 q_new = np.clip(q + dq, self._lo_in, self._hi_in)
@@ -409,8 +416,8 @@ class ArmModel:
                 mu *= 4.0
             if not improved:
                 break  # a local minimum of the error: out of reach (or at a joint limit)
-        ep = float(np.linalg.norm(e[:3]))
-        er = float(np.linalg.norm(e[3:])) / w
+        ep = _norm(e[:3])
+        er = _norm(e[3:]) / w
         converged = ep < tol_p and er < tol_r
         return ik_result(
             q, seed, self._cont_mask, self._lo_in, self._hi_in, converged, ep, er, evaluations
