@@ -37,7 +37,7 @@ from hapex.core.reach import ReachMap, compute_reach
 from hapex.core.world import Box, World, load_world
 from hapex.runtime.contact import classify_force
 from hapex.runtime.explorer import ExploreAborted, Explorer, ExploreResult
-from hapex.runtime.explorer import entry as explorer_entry
+from hapex.runtime.explorer import retract as explorer_joints
 from hapex.runtime.motion import MoveKind
 from hapex.runtime.rig import Rig
 
@@ -164,7 +164,7 @@ def test_transits_only_pass_through_cells_known_free_at_the_time(
 
     def instrument(ex: Explorer, rig: Rig) -> None:
         original_line = rig.executor.move_line
-        original_joints = explorer_entry.move_joints
+        original_joints = explorer_joints.move_joints
 
         async def move_line(target_m, speed_mps, kind, *args, **kw):  # type: ignore[no-untyped-def]
             in_transit[0] = kind is MoveKind.TRANSIT
@@ -181,7 +181,7 @@ def test_transits_only_pass_through_cells_known_free_at_the_time(
                 in_transit[0] = False
 
         monkeypatch.setattr(rig.executor, "move_line", move_line)
-        monkeypatch.setattr(explorer_entry, "move_joints", move_joints)
+        monkeypatch.setattr(explorer_joints, "move_joints", move_joints)
 
         def sample() -> None:
             if in_transit[0]:

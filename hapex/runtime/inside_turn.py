@@ -16,7 +16,6 @@ from hapex.core.passable import plan_inside_turn
 from hapex.core.planners.base import Step
 from hapex.core.probe_options import DirectionTable
 from hapex.runtime.explorer import Explorer, ExploreResult
-from hapex.runtime.motion import move_joints
 
 
 async def turn_inside_towards(
@@ -98,7 +97,7 @@ async def _turn(ex: Explorer, to: DirectionTable, cell: Index) -> bool:
         ex.result.refusals.append(f"turn inside the grid at {cell}: {chk.detail}")
         return False
     ex._reset_latch()
-    out = await move_joints(rig.executor, q_to)
+    out = await ex._joint_move(q_to)
     ex._check_abort(out)
     if out.reached:
         return True
@@ -106,5 +105,5 @@ async def _turn(ex: Explorer, to: DirectionTable, cell: Index) -> bool:
     ex.result.refusals.append(f"turn inside the grid at {cell} stopped: {why}")
     if check_joint_path(rig.model, rig.scene, rig.executor.measured_q(), q_now).ok:
         ex._reset_latch()
-        ex._check_abort(await move_joints(rig.executor, q_now))
+        ex._check_abort(await ex._joint_move(q_now))
     return False

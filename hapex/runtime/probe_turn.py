@@ -20,9 +20,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from hapex.core.approach import check_joint_path
+from hapex.core.grid import GridSpec
 from hapex.core.kinematics import ArmModel
 from hapex.core.stick_task import axis_error, rotation_exp
-from hapex.runtime.motion import MoveKind, move_joints
+from hapex.runtime.motion import MoveKind
 
 STEP_DEG = 6.0  # the largest turn of the stick axis between two solved poses
 MIN_STEP_DEG = 0.75  # the finest step tried where a step fails
@@ -60,26 +61,71 @@ def turn_poses(
     return out
 
 
+def tip_enters(
+    model: ArmModel,
+    q_from: np.ndarray,
+    q_to: np.ndarray,
+    box_m: tuple[np.ndarray, np.ndarray],
+    radius_m: float,
+    step_rad: float = 0.02,
+) -> np.ndarray | None:
+    """The first tip position on the straight joint path from ``q_from`` to ``q_to`` (sampled
+    as :func:`check_joint_path` samples it) whose sphere of ``radius_m`` reaches into the box
+    ``box_m`` (``(min, max)``), or None when the tip stays out of it the whole way."""
+    lo, hi = (np.asarray(v, float) for v in box_m)
+    q0 = np.asarray(q_from, float)
+    delta = model.joint_delta(q0, np.asarray(q_to, float))
+    n = max(1, int(np.ceil(float(np.max(np.abs(delta))) / step_rad)))
+    for i in range(1, n + 1):
+        tip = np.asarray(model.fk_tip(q0 + (i / n) * delta)[:3, 3])
+        if float(np.linalg.norm(tip - np.clip(tip, lo, hi))) < radius_m:
+            return tip
+    return None
+
+
 def joint_legs(
-    model: ArmModel, scene: object, q_from: np.ndarray, poses: Sequence[np.ndarray]
+    model: ArmModel,
+    scene: object,
+    q_from: np.ndarray,
+    poses: Sequence[np.ndarray],
+    keep_out: tuple[tuple[np.ndarray, np.ndarray], float] | None = None,
 ) -> tuple[list[np.ndarray], str]:
     """The fewest straight joint moves through ``poses`` (each from the last reached to the
-    farthest pose whose whole path passes :func:`check_joint_path`); empty and why when a
-    step between two neighbouring poses does not pass."""
+    farthest pose whose whole path passes :func:`check_joint_path`, and with ``keep_out``
+    (a box and a radius: the grid and the tip's) whose tip stays out of that box); empty and
+    why when a step between two neighbouring poses does not pass.
+
+    Why the tip stays out of the grid: merged into one straight joint move, poses of a turn
+    in place swung the tip up to 12 cm into cells known free (box family seed 7), where a box
+    filling a sliver of one met the stick; the turn is made where nothing but the robot's own
+    space is, in front of or over the grid."""
     legs: list[np.ndarray] = []
     q = np.asarray(q_from, float)
     i = 0
     while i < len(poses):
         for j in range(len(poses) - 1, i - 1, -1):
             chk = check_joint_path(model, scene, q, poses[j])  # type: ignore[arg-type]
-            if chk.ok:
+            inside = None
+            if chk.ok and keep_out is not None:
+                inside = tip_enters(model, q, poses[j], keep_out[0], keep_out[1])
+            if chk.ok and inside is None:
                 legs.append(poses[j])
                 q = poses[j]
                 i = j + 1
                 break
             if j == i:
+                if inside is not None:
+                    return [], f"the turn's tip would enter the grid at {np.round(inside, 3)} m"
                 return [], chk.detail
     return legs, ""
+
+
+def _grid_box(grid: GridSpec) -> tuple[np.ndarray, np.ndarray]:
+    """The grid's box in the base frame (``(min, max)``)."""
+    lo = np.asarray(grid.origin_m, float)
+    w, h, d = grid.shape
+    s = grid.cell_size_m
+    return lo, lo + np.array([d * s, w * s, h * s])
 
 
 async def turn_in_place(prober: object, to: ArmModel) -> bool:
@@ -127,7 +173,9 @@ async def turn_in_place(prober: object, to: ArmModel) -> bool:
         if poses is None:
             why = f"no stepwise turn at {np.round(p, 3)}"
             continue
-        legs, why = joint_legs(to, rig.scene, q_now, poses)
+        # Every turn point is outside the grid: the tip stays out of it while the tool turns.
+        keep_out = (_grid_box(prober.grid), prober.tip_radius_m)
+        legs, why = joint_legs(to, rig.scene, q_now, poses, keep_out)
         if not legs:
             continue
         prober.status.phase = "turning the tool"
@@ -136,7 +184,7 @@ async def turn_in_place(prober: object, to: ArmModel) -> bool:
         done = [q_now]
         for q in legs:
             prober._reset_latch()
-            out = await move_joints(ex, q)
+            out = await prober._joint_move(q)
             prober._check_abort(out)
             if not out.reached:
                 # Stopped part-way (the executor's own check one step ahead, which the
@@ -146,7 +194,7 @@ async def turn_in_place(prober: object, to: ArmModel) -> bool:
                 prober.result.refusals.append(f"turn of the tool stopped: {why}")
                 for q_back in reversed(done):
                     prober._reset_latch()
-                    back = await move_joints(ex, q_back)
+                    back = await prober._joint_move(q_back)
                     prober._check_abort(back)
                 use_orientation(rig, old)
                 prober._reset_latch()

@@ -138,11 +138,9 @@ class ProberBase(Explorer):
             return
         if float(np.max(np.abs(self.rig.model.joint_delta(q, q_table)))) < self.reseat_rad:
             return
-        from hapex.runtime.motion import move_joints
-
         self._reset_latch()
         self.status.phase = "re-seat"
-        out = await move_joints(ex, q_table)
+        out = await self._joint_move(q_table)
         self._check_abort(out)
         self._reset_latch()
 

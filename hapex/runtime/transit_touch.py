@@ -94,7 +94,7 @@ async def on_transit_touch(ex: RetractMixin, out: MoveOutcome) -> None:
         p for p in ex.transit_touches if float(np.linalg.norm(np.asarray(p) - tip)) < SAME_PLACE_M
     ]
     ex.transit_touches.append(at)
-    _record(ex, out, cell)
+    record_touch(ex, out, cell)
     start = np.asarray(out.start_m, float)
     stop = earlier or cell is None or not ex.map.is_free(cell)
     if stop:
@@ -112,27 +112,39 @@ async def on_transit_touch(ex: RetractMixin, out: MoveOutcome) -> None:
         raise ExploreAborted(
             StopReason.CONTACT, f"contact during transit at {at} m, {state}: {force}"
         )
-    change = ex.map.correct(cell, f"the stick touched it during a transit, tip at {at} m ({force})")
-    if change is not None:
-        ex._change_count += 1
-        if ex.rig.scene is not None:
-            ex.rig.scene.set_obstacle(cell)
-        if ex.journal is not None:
-            ex.journal(change)
-        ex._notify(f"{cell} corrected free -> occupied: touched during a transit")
+    correct(
+        ex, cell, f"the stick touched it during a transit, tip at {at} m ({force})", "a transit"
+    )
     # Back the way it came, to where the move started. (A touch hard enough that backing out
     # pushes harder than the stop left it, or overloads the sensor, is the retract's own stop:
     # the run ends there, the cell corrected and the touch recorded.)
     await ex._retract(start, frozenset({cell}))
     here = ex.grid.index_of(tuple(float(v) for v in ex.rig.executor.tip_m()))  # type: ignore[arg-type]
     if here == cell or ex.current == cell:
-        await _out_of(ex, cell, np.asarray(tip, float))
+        await out_of_cell(ex, cell, np.asarray(tip, float))
 
 
-def _record(ex: RetractMixin, out: MoveOutcome, cell: Index | None) -> None:
+def correct(ex: RetractMixin, cell: Index, why: str, during: str) -> None:
+    """Make the free ``cell`` occupied as a correction (``why`` kept with it in the map and
+    the journal), an obstacle in the scene from now on."""
+    change = ex.map.correct(cell, why)
+    if change is not None:
+        ex._change_count += 1
+        if ex.rig.scene is not None:
+            ex.rig.scene.set_obstacle(cell)
+        if ex.journal is not None:
+            ex.journal(change)
+        ex._notify(f"{cell} corrected free -> occupied: touched during {during}")
+
+
+def record_touch(
+    ex: RetractMixin, out: MoveOutcome, cell: Index | None, kind_now: str = "transit"
+) -> None:
+    """Record the contact as every contact is, with the kind ``kind_now`` in the prober's
+    contact points."""
     kind = getattr(ex, "_contact_kind", None)
     if kind is not None:
-        ex._contact_kind = "transit"  # type: ignore[attr-defined]
+        ex._contact_kind = kind_now  # type: ignore[attr-defined]
     try:
         ex._record_contact(out, cell)
     finally:
@@ -140,7 +152,7 @@ def _record(ex: RetractMixin, out: MoveOutcome, cell: Index | None) -> None:
             ex._contact_kind = kind  # type: ignore[attr-defined]
 
 
-async def _out_of(ex: RetractMixin, cell: Index, touch_m: np.ndarray) -> None:
+async def out_of_cell(ex: RetractMixin, cell: Index, touch_m: np.ndarray) -> None:
     """From the centre of ``cell`` (now occupied) into a free face neighbour, the one farthest
     from the touch first, by a checked straight line; a stop when there is none."""
     c = np.asarray(ex.center(cell))

@@ -11,7 +11,7 @@ from hapex.core.planners.base import Step, free_bfs, path_to
 from hapex.runtime.explorer.probe import ProbeMixin
 from hapex.runtime.explorer.transit import TransitMixin
 from hapex.runtime.launch_check import launch_refusal
-from hapex.runtime.motion import MoveKind, move_joints
+from hapex.runtime.motion import MoveKind
 
 
 class EntryMixin(ProbeMixin, TransitMixin):
@@ -76,7 +76,7 @@ class EntryMixin(ProbeMixin, TransitMixin):
                 self.result.refusals.append(f"reorientation to the front of {cell}: {path.detail}")
                 return False
             self.status.phase = "to ready pose"
-            out = await move_joints(ex, q_front)
+            out = await self._joint_move(q_front)
         self._check_abort(out)
         if not out.reached:
             ev = out.stop

@@ -10,7 +10,7 @@ from hapex.core.control import StopReason
 from hapex.core.grid import Index
 from hapex.runtime.explorer.bookkeeping import ExplorerCore
 from hapex.runtime.explorer.status import ExploreAborted
-from hapex.runtime.motion import MoveKind, MoveOutcome
+from hapex.runtime.motion import MoveKind, MoveOutcome, move_joints
 
 # How far on a retract goes, past where the move started, when the stick still presses there
 # (see RetractMixin._back_off): a third of the stick's radius a step, to 1 cm.
@@ -34,6 +34,19 @@ class RetractMixin(ExplorerCore):
             await on_transit_touch(self, out)
         return out
 
+    async def _joint_move(self, q_to: np.ndarray) -> MoveOutcome:
+        """Every joint move of the explorer's (checked the whole way by its caller, and one
+        step ahead while it runs); one that ends on a stick contact is handled as a touch
+        (recorded, placed where one cell alone can hold it, backed out to where it started:
+        :mod:`hapex.runtime.joint_touch`)."""
+        q0 = self.rig.executor.measured_q()
+        out = await move_joints(self.rig.executor, q_to)
+        if out.contact is not None:
+            from hapex.runtime.joint_touch import on_joint_touch
+
+            await on_joint_touch(self, out, q0)
+        return out
+
     async def _retract(self, to_m: np.ndarray, leaving: frozenset[Index] = frozenset()) -> None:
         """Back along the line just travelled to where the move started; the stick may still
         be in the cells it is ``leaving``."""
@@ -42,16 +55,21 @@ class RetractMixin(ExplorerCore):
         out = await self.rig.executor.move_line(
             to_m, self.retract_speed_mps, MoveKind.RETRACT, leaving | self._stick_cells_now()
         )
+        self._backed(out, "retract")
+        if self.rig.monitor.over_threshold and not await self._back_off(out, leaving):
+            raise ExploreAborted(StopReason.CONTACT, "force still above threshold after retract")
+
+    def _backed(self, out: MoveOutcome, what: str) -> None:
+        """After a move backing out (``what`` it was): the latest contact's peak is complete;
+        a stop when it did not get back (the run cannot go on from there)."""
         self._refresh_contact_peak()
         self._check_abort(out)
         if not out.reached:
             ev = self.rig.latch.event
             raise ExploreAborted(
                 ev.reason if ev else StopReason.TRACKING_ERROR,
-                f"retract did not get back: {ev.detail if ev else ''}",
+                f"{what} did not get back: {ev.detail if ev else ''}",
             )
-        if self.rig.monitor.over_threshold and not await self._back_off(out, leaving):
-            raise ExploreAborted(StopReason.CONTACT, "force still above threshold after retract")
 
     async def _back_off(self, out: MoveOutcome, leaving: frozenset[Index]) -> bool:
         """Still pressed after backing out to where the move started: the stick rests there

@@ -8,6 +8,7 @@ import time
 import numpy as np
 
 from hapex.core.control import StopReason
+from hapex.core.grid import Index
 from hapex.runtime.motion.executor import MotionExecutor
 from hapex.runtime.motion.late import LateVerdict
 from hapex.runtime.motion.late_hold import hold_or_stop
@@ -59,10 +60,18 @@ async def move_joints(
     speed_fraction: float = 0.5,
     gain_per_s: float = 4.0,
     tolerance_rad: float = 0.004,
+    retract: bool = False,
+    open_cells: frozenset[Index] = frozenset(),
 ) -> MoveOutcome:
-    """Drive the joints to ``q_target`` (collision-checked every step, contact armed)."""
+    """Drive the joints to ``q_target`` (collision-checked every step, contact armed). A
+    contact that stops it is the outcome's ``contact`` (with the tip and the joints when it
+    was read: ``contact_q_rad``). ``retract``: back along a joint move just made, the force
+    watched as a line retract's is (a ceiling, not the contact thresholds), the stick allowed
+    in ``open_cells`` (those it is leaving)."""
     with moving(ex.clock):
-        return await _move_joints(ex, q_target, speed_fraction, gain_per_s, tolerance_rad)
+        return await _move_joints(
+            ex, q_target, speed_fraction, gain_per_s, tolerance_rad, retract, open_cells
+        )
 
 
 async def _move_joints(
@@ -71,6 +80,8 @@ async def _move_joints(
     speed_fraction: float,
     gain_per_s: float,
     tolerance_rad: float,
+    retract: bool = False,
+    open_cells: frozenset[Index] = frozenset(),
 ) -> MoveOutcome:
     """The joint move with the line move's rules: the reference advances one period per step
     (a stalled loop never catches up in a burst), every command is clipped to
@@ -82,11 +93,16 @@ async def _move_joints(
     speed = np.asarray(lim.speed_rad_s) * speed_fraction
     accel = np.asarray(lim.accel_rad_s2) * 0.5
     start = ex.tip_m(q0)
-    outcome = MoveOutcome(MoveKind.TRANSIT, False, start, start, ex.tip_m(q_goal))
+    kind = MoveKind.RETRACT if retract else MoveKind.TRANSIT
+    outcome = MoveOutcome(kind, False, start, start, ex.tip_m(q_goal))
     if ex.latch.tripped:
         outcome.stop = ex.latch.event
         return outcome
-    ex.monitor.armed = True
+    ex.monitor.arm_for_move(retract=retract)
+    ex.monitor.tip_position = lambda: tuple(ex.tip_m())  # type: ignore[assignment,return-value]
+    contacts_before = len(ex.monitor.events)
+    half_lat = 0.5 * ex.monitor.cfg.lateral_threshold_n
+    half_ax = 0.5 * ex.monitor.cfg.axial_threshold_n
     await ex.fresh_sample()
     t_start = ex.clock.now_s()
     steps = 0
@@ -107,6 +123,8 @@ async def _move_joints(
             k += 1
             steps += 1
             if ex.latch.tripped:
+                if len(ex.monitor.events) > contacts_before and outcome.contact_q_rad is None:
+                    outcome.contact_q_rad = ex.measured_q()
                 break
             if ex.late.is_late(late_s):
                 verdict = ex.late.record(t_k, late_s)
@@ -119,6 +137,10 @@ async def _move_joints(
                 break
             w0 = time.perf_counter()
             q = ex.measured_q()
+            f = ex.monitor.last_force_n
+            outcome.joint_path.append(
+                (q, float(np.hypot(f[0], f[1])) < half_lat and abs(f[2]) < half_ax)
+            )
             if ex.checks.failed(t_k):
                 break
             if ex.velocity_observer is not None:
@@ -141,9 +163,11 @@ async def _move_joints(
             if problem:
                 ex.latch.trip(StopReason.JOINT_LIMIT, t_k, problem)
                 break
-            problem = ex.predict_collision(q_next, frozenset())
-            if problem is None:
-                problem = ex.predict_collision(q + qd * ex.stop_horizon_s(qd), frozenset())
+            problem = ex.predict_collision(q_next, open_cells)
+            if problem is None and not retract:
+                # Where it would come to rest if it had to stop (a retract backs out along
+                # the path just made, as a line retract does: its next step alone).
+                problem = ex.predict_collision(q + qd * ex.stop_horizon_s(qd), open_cells)
             if problem:
                 ex.latch.trip(StopReason.COLLISION_PREDICTED, t_k, problem)
                 break
@@ -165,8 +189,14 @@ async def _move_joints(
     ex.pacer.zero(ex.clock.now_s())
     if ex.latch.tripped:
         outcome.stop = ex.latch.event
+    if len(ex.monitor.events) > contacts_before:
+        outcome.contact = ex.monitor.events[-1]
+        if outcome.contact.tip_m is not None:
+            outcome.contact_tip_m = np.asarray(outcome.contact.tip_m)
+        if outcome.contact_q_rad is None:
+            outcome.contact_q_rad = ex.measured_q()
     if not outcome.reached:
-        await ex.wait_until_still()
+        outcome.stopped_s = await ex.wait_until_still()
     ex._last_qd = np.zeros(6)
     outcome.end_m = ex.tip_m()
     outcome.duration_s = ex.clock.now_s() - t_start

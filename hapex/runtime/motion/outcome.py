@@ -88,6 +88,11 @@ class MoveOutcome:
     stop: StopEvent | None = None
     contact: ContactEvent | None = None
     contact_tip_m: np.ndarray | None = None
+    contact_q_rad: np.ndarray | None = None  # the joints when the contact was read (joint moves)
+    # A joint move's path: per control step, the joints and whether the stick read free then
+    # (the force under half of both contact thresholds): where a touch may be placed
+    # (hapex.core.joint_touch_place).
+    joint_path: list[tuple[np.ndarray, bool]] = field(default_factory=list)
     overtravel_m: float = 0.0
     max_error_m: float = 0.0
     final_error_m: float = 0.0
