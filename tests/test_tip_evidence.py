@@ -14,6 +14,7 @@ from hapex.core.tip_evidence import (
     TipEvidence,
     Verdict,
     descent_pitch_refusal,
+    independent,
     tip_evident,
 )
 
@@ -21,6 +22,14 @@ from hapex.core.tip_evidence import (
 def _axis(pitch_deg: float, yaw_deg: float) -> np.ndarray:
     p, y = math.radians(pitch_deg), math.radians(yaw_deg)
     return np.array([math.cos(p) * math.cos(y), math.cos(p) * math.sin(y), -math.sin(p)])
+
+
+def _ax(pitch_deg: float, yaw_deg: float) -> tuple[float, float, float]:
+    a = _axis(pitch_deg, yaw_deg)
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+D30, D45, D30R, LEVEL45 = _ax(30, 30), _ax(45, 30), _ax(30, -30), _ax(0, 45)
 
 
 def test_a_stick_pointing_up_does_not_descend() -> None:
@@ -44,17 +53,17 @@ def test_only_an_axial_push_on_a_stick_pointing_straight_down_confirms_itself() 
 
 def test_one_contact_waits_for_a_second_direction() -> None:
     ev = TipEvidence()
-    ev.add(Observation(0, -0.0287, True))
+    ev.add(Observation(0, -0.0287, True, axis=D30))
     assert ev.verdict is Verdict.OPEN and ev.confirmed_tip_z_m is None
     assert ev.candidate is not None and ev.candidate.tip_z_m == -0.0287
-    ev.add(Observation(0, -0.0290, True))  # the same direction again proves nothing
+    ev.add(Observation(0, -0.0290, True, axis=D30))  # the same direction again proves nothing
     assert ev.confirmed_tip_z_m is None
 
 
 def test_two_directions_that_agree_confirm_the_lower_contact() -> None:
     ev = TipEvidence()
-    ev.add(Observation(0, 0.0068, True))
-    ev.add(Observation(3, 0.0068 - 0.8 * CONFIRM_TOLERANCE_M, True))
+    ev.add(Observation(0, 0.0068, True, axis=D30))
+    ev.add(Observation(3, 0.0068 - 0.8 * CONFIRM_TOLERANCE_M, True, axis=D45))
     assert ev.verdict is Verdict.CONFIRMED
     assert ev.confirmed_tip_z_m == pytest.approx(0.0068 - 0.8 * CONFIRM_TOLERANCE_M)
     assert ev.refuted == []
@@ -62,12 +71,12 @@ def test_two_directions_that_agree_confirm_the_lower_contact() -> None:
 
 def test_a_lower_contact_or_a_lower_pass_shows_the_higher_contact_was_the_side() -> None:
     ev = TipEvidence()
-    ev.add(Observation(0, -0.0287, True))
-    ev.add(Observation(1, -0.0374, True))  # lower by more than the tolerance
+    ev.add(Observation(0, -0.0287, True, axis=D30))
+    ev.add(Observation(1, -0.0374, True, axis=D45))  # lower by more than the tolerance
     assert ev.confirmed_tip_z_m is None
     assert [o.tip_z_m for o in ev.refuted] == [-0.0287]
     assert ev.candidate is not None and ev.candidate.tip_z_m == -0.0374
-    ev.add(Observation(2, -0.093, False))  # a third went to the grid's bottom untouched
+    ev.add(Observation(2, -0.093, False, axis=D30R))  # a third went down untouched
     assert ev.candidate is None and ev.confirmed_tip_z_m is None
     assert len(ev.refuted) == 2
     assert ev.lowest_passed_m == -0.093
@@ -75,11 +84,11 @@ def test_a_lower_contact_or_a_lower_pass_shows_the_higher_contact_was_the_side()
 
 def test_a_higher_contact_does_not_confirm_nor_unseat_a_lower_one() -> None:
     ev = TipEvidence()
-    ev.add(Observation(0, -0.0416, True))
-    ev.add(Observation(1, -0.0218, True))
+    ev.add(Observation(0, -0.0416, True, axis=_ax(50, 30)))
+    ev.add(Observation(1, -0.0218, True, axis=_ax(15, 30)))
     assert ev.confirmed_tip_z_m is None
     assert ev.candidate is not None and ev.candidate.tip_z_m == -0.0416
-    ev.add(Observation(2, -0.0410, True))
+    ev.add(Observation(2, -0.0410, True, axis=D30))
     assert ev.confirmed_tip_z_m == -0.0416
 
 
@@ -93,9 +102,52 @@ def test_two_level_sticks_do_not_confirm_each_other() -> None:
     """A level stick's side lies flat on a box top under its body and reads the top's very
     height: two level sticks over one top agree on it though the tip hangs over the floor."""
     ev = TipEvidence()
-    ev.add(Observation(0, -0.0846, True, tilted=False))
-    assert not ev.confirms(tilted=False) and ev.confirms(tilted=True)
-    ev.add(Observation(1, -0.0846, True, tilted=False))
+    ev.add(Observation(0, -0.0846, True, axis=LEVEL45))
+    assert not ev.confirms(np.asarray(_ax(0, -45))) and ev.confirms(np.asarray(_ax(30, 45)))
+    ev.add(Observation(1, -0.0846, True, axis=_ax(0, -45)))
     assert ev.confirmed_tip_z_m is None
-    ev.add(Observation(2, -0.0851, True, tilted=True))
+    ev.add(Observation(2, -0.0851, True, axis=_ax(30, 45)))
     assert ev.confirmed_tip_z_m == -0.0851
+
+
+def test_mirrored_sticks_do_not_confirm_each_other() -> None:
+    """Box family seed 15: 30 down / 30 left and 30 down / 30 right both met one box edge
+    across the grid's depth with their sides, 2.5 cm behind the point, at one height (0.0216
+    and 0.0220 m, 2.3 cm over the true top): mirrored about the edge's normal, the edge is as
+    far along both bodies."""
+    ev = TipEvidence()
+    ev.add(Observation(0, 0.0216, True, axis=D30))
+    ev.add(Observation(1, 0.0220, True, axis=D30R))
+    assert ev.confirmed_tip_z_m is None
+    # an edge at distance delta across the heading at angle a rises delta tan(p) / cos(a) over
+    # the tip: equal for both whatever delta
+    for delta in (0.01, 0.025, 0.05):
+        rise = [delta * math.tan(math.radians(30)) / math.cos(math.radians(y)) for y in (30, -30)]
+        assert rise[0] == pytest.approx(rise[1])
+
+
+def test_which_pairs_of_directions_prove_the_tip() -> None:
+    assert independent(np.asarray(D30), np.asarray(D45))  # one heading, tangents 0.42 apart
+    assert independent(np.asarray(_ax(15, 30)), np.asarray(_ax(50, 30)))
+    assert not independent(np.asarray(_ax(45, 30)), np.asarray(_ax(50, 30)))  # 0.19 apart
+    assert not independent(np.asarray(D30), np.asarray(D30R))  # mirrored
+    assert not independent(np.asarray(D30), np.asarray(_ax(45, -30)))  # some edge matches
+    assert independent(np.asarray(_ax(90, 0)), np.asarray(D30R))  # straight down
+    assert independent(np.asarray(LEVEL45), np.asarray(_ax(30, 45)))
+    # for two headings some edge direction gives both sides one height
+    t1, t2 = math.tan(math.radians(30)), math.tan(math.radians(45))
+    k = [(t1 / math.cos(math.radians(30 - f)), t2 / math.cos(math.radians(-30 - f)))
+         for f in range(-55, 56)]  # fmt: skip
+    assert any(a >= b for a, b in k) and any(a <= b for a, b in k)
+
+
+def test_three_headings_that_agree_confirm() -> None:
+    """One straight edge gives two headings' sides one height at one edge direction; a third
+    heading's side would meet it elsewhere."""
+    ev = TipEvidence()
+    ev.add(Observation(0, 0.2497, True, axis=D45))
+    ev.add(Observation(1, 0.2493, True, axis=_ax(35, 60)))
+    assert ev.confirmed_tip_z_m is None
+    assert ev.confirms(np.asarray(D30R)) and not ev.confirms(np.asarray(_ax(50, 30)))
+    ev.add(Observation(2, 0.2495, True, axis=D30R))
+    assert ev.confirmed_tip_z_m == 0.2493

@@ -15,19 +15,27 @@ Two facts settle it:
   without one.
 - **A side contact depends on the stick's direction; the tip's does not.** The tip is a sphere
   going straight down: on any surface it stops at the same height whichever way the stick
-  trails behind it. A side contact stops it where the body meets what lies under it, which moves
-  with the body. Two descents at different directions whose contacts agree (within
-  ``CONFIRM_TOLERANCE_M``) both met the terrain with the tip; a second descent that gets lower
-  at the point shows the first contact was the side's.
+  trails behind it. A side contact stops it where the body meets what lies under it: an edge
+  at horizontal distance ``delta`` from the point, across the body's heading at angle ``a``,
+  meets a body pitched ``p`` down when the tip is ``delta * tan(p) / cos(a)`` under the edge.
+  Two directions whose contacts agree (within ``CONFIRM_TOLERANCE_M``) both met the terrain
+  with the tip, **provided no edge could give both the same height**: two sticks of the same
+  pitch mirrored about an edge's normal do (box family seed 15: 30 down, 30 left and 30
+  right both met one box edge across the grid's depth, at one height, 2.3 cm over the true
+  top), and for any two headings some edge direction makes ``tan(p) / cos(a)`` equal. So the
+  pairs that confirm are: the same heading with pitches whose tangents differ by at least
+  ``CONFIRM_MIN_TAN_STEP`` (the heights then differ by ``delta`` times that for every edge: 3 mm
+  once the edge is 1 cm off), or one stick straight down (its body crosses no edge off the
+  tip's radius); or three sticks of three headings (one straight edge gives two of them one
+  height at one edge direction, not all three). A second descent that gets lower at the point
+  shows the first contact was the side's.
 
 One contact confirms itself only where the stick points straight down (within the probe rule's
 axial cone): its body is then a vertical cylinder over the tip, whose side can only be pushed
-sideways, so a contact whose axial force is the larger is the tip's. Elsewhere a second
-direction confirms. A level stick's body is as low as its tip: its side lies flat on a box top
-under it and reads the top's very height, so two level sticks over one top would agree on a
-wrong height; a level stick's contact is confirmed only by a stick tilted at least
-``TILTED_MIN_PITCH_DEG`` down (whose side would meet that top's edge at another height). A
-stick pointing up does not descend (``descent_pitch_refusal``): its root is lower than its tip.
+sideways, so a contact whose axial force is the larger is the tip's. A level stick's body is
+as low as its tip (its side lies flat on a box top under it and reads the top's very height):
+it confirms only with a steeper stick of its heading. A stick pointing up does not descend
+(``descent_pitch_refusal``): its root is lower than its tip.
 
 Heights here are the tip centre's (m, base frame), as the descent reports them.
 """
@@ -44,10 +52,13 @@ import numpy as np
 # the force passes its threshold (about 1 to 2 mm at 2000 N/m: 2 N lateral, 4 N axial) and the
 # tip's stop; the box family's answers fell 1.0 to 2.2 mm under the truth (BENCHMARKS.md 6b).
 CONFIRM_TOLERANCE_M = 0.003
-# A stick tilted at least this far down rises behind its tip enough for its side to meet an
-# edge at another height than another direction's (BENCHMARKS.md 6b: the box family's
-# answers at 30 to 50 degrees down; 15 is the shipped profile's own tilt).
-TILTED_MIN_PITCH_DEG = 15.0
+# The least step in tan(pitch) between two sticks of one heading whose agreeing contacts confirm
+# each other (see the module doc): 15 and 30 degrees down differ by 0.31, 30 and 45 by 0.42.
+CONFIRM_MIN_TAN_STEP = 0.3
+# Steeper than this the stick counts as straight down (its body over the tip).
+STRAIGHT_DOWN_MIN_PITCH_DEG = 80.0
+# The same heading, within this.
+SAME_HEADING_DEG = 2.0
 
 
 def pitch_deg(axis_base: np.ndarray) -> float:
@@ -66,6 +77,25 @@ def descent_pitch_refusal(axis_base: np.ndarray, min_pitch_deg: float) -> str | 
             "needs: its root would be lower than its tip"
         )
     return None
+
+
+def heading_deg(axis_base: np.ndarray) -> float:
+    """Where the stick points, seen from above (degrees from base +x, left positive)."""
+    a = np.asarray(axis_base, float)
+    return math.degrees(math.atan2(float(a[1]), float(a[0])))
+
+
+def independent(axis_a: np.ndarray, axis_b: np.ndarray) -> bool:
+    """Whether agreeing contacts of sticks along ``axis_a`` and ``axis_b`` prove the tip's: no
+    straight edge could give both sides the same height (see the module doc)."""
+    pa, pb = pitch_deg(axis_a), pitch_deg(axis_b)
+    if max(pa, pb) >= STRAIGHT_DOWN_MIN_PITCH_DEG:
+        return True
+    dh = (heading_deg(axis_a) - heading_deg(axis_b) + 180.0) % 360.0 - 180.0
+    if abs(dh) > SAME_HEADING_DEG:
+        return False
+    step = abs(math.tan(math.radians(pa)) - math.tan(math.radians(pb)))
+    return step >= CONFIRM_MIN_TAN_STEP
 
 
 def tip_evident(
@@ -91,7 +121,7 @@ class Observation:
     tip_z_m: float
     contact: bool
     evident: bool = False
-    tilted: bool = True  # the stick at least TILTED_MIN_PITCH_DEG down
+    axis: tuple[float, float, float] = (0.0, 0.0, -1.0)  # the stick's, root to tip (base)
 
 
 @dataclass
@@ -122,20 +152,29 @@ class TipEvidence:
     @property
     def confirmed_tip_z_m(self) -> float | None:
         """The tip's height on the terrain, once settled: a standing contact that confirms
-        itself, or standing ones of two directions or more, one of them tilted (the lowest)."""
+        itself, or two standing ones of :func:`independent` directions (the lowest standing)."""
         standing = self.standing
         evident = [o for o in standing if o.evident]
         if evident:
             return min(o.tip_z_m for o in evident)
-        if len({o.direction for o in standing}) >= 2 and any(o.tilted for o in standing):
+        for i, a in enumerate(standing):
+            for b in standing[i + 1 :]:
+                if a.direction != b.direction and independent(
+                    np.asarray(a.axis), np.asarray(b.axis)
+                ):
+                    return min(o.tip_z_m for o in standing)
+        if len(_headings(o.axis for o in standing)) >= 3:
             return min(o.tip_z_m for o in standing)
         return None
 
-    def confirms(self, tilted: bool) -> bool:
-        """Whether a contact of a (``tilted`` or level) stick agreeing with the candidate would
-        confirm it: a level one confirms only a tilted one."""
-        cand = self.candidate
-        return cand is not None and (tilted or cand.tilted)
+    def confirms(self, axis: np.ndarray) -> bool:
+        """Whether an agreeing contact of a stick along ``axis`` would confirm the standing ones:
+        independent of one of them, or a third heading."""
+        standing = self.standing
+        if any(independent(np.asarray(o.axis), np.asarray(axis)) for o in standing):
+            return True
+        heads = _headings(o.axis for o in standing)
+        return len(heads) >= 2 and len(_headings([*(o.axis for o in standing), axis])) >= 3
 
     @property
     def candidate(self) -> Observation | None:
@@ -148,3 +187,13 @@ class TipEvidence:
         """Contacts a lower descent at the point showed were not the tip's."""
         keep = {id(o) for o in self.standing}
         return [o for o in self.seen if o.contact and id(o) not in keep]
+
+
+def _headings(axes: object) -> list[float]:
+    """The distinct headings (more than ``SAME_HEADING_DEG`` apart) of sticks along ``axes``."""
+    out: list[float] = []
+    for a in axes:  # type: ignore[attr-defined]
+        h = heading_deg(np.asarray(a, float))
+        if all(abs((h - g + 180.0) % 360.0 - 180.0) > SAME_HEADING_DEG for g in out):
+            out.append(h)
+    return out

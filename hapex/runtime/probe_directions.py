@@ -297,7 +297,7 @@ class DirectionalProber:
             )  # fmt: skip
             for key in ("cells_explored", "contacts", "tool_path_m", "sim_time_s", "wall_time_s"):
                 setattr(total, key, getattr(total, key) + getattr(ans, key))
-            obs = observation(nxt.direction, ans, pr.lowest_m, pr.tilted)
+            obs = observation(nxt.direction, ans, pr.lowest_m, pr.axis)
             point = next(
                 (i for i in range(len(self.contact_points) - 1, points0 - 1, -1)
                  if self.contact_points[i].kind == "descent"), None,
@@ -320,25 +320,31 @@ class DirectionalProber:
     def _next(
         self, at_m: tuple[float, float], evidence: TipEvidence, tried: set[int]
     ) -> Choice | None:
-        """The next direction to try: with a contact waiting for confirmation, the cheapest
-        untried one that could confirm it and gets lower than it with what is known (to
-        confirm or refute it), tilted ones first (a level stick near the robot could not
-        leave the grid to turn the tool again: box family seed 7); else the one that gets
-        deepest (:meth:`_deeper`)."""
+        """The next direction to try: with a contact waiting for confirmation, of the untried
+        ones that get lower than it with what is known, the cheapest that could confirm it
+        (:func:`hapex.core.tip_evidence.independent`), else the cheapest that could refute it
+        (a tip that passes lower at the point shows it was the side's, and a third heading
+        agreeing confirms), level ones last (a
+        level stick near the robot could not leave the grid to turn the tool again: box
+        family seed 7); else the one that gets deepest (:meth:`_deeper`)."""
         if not evidence.seen:
             return None
         low = min(o.tip_z_m for o in evidence.seen)
         cand = evidence.candidate
         if cand is None:
             return self._deeper(at_m, low, tried)
-        best: tuple[tuple[bool, float], Choice] | None = None
+        best: tuple[tuple[bool, bool, float], Choice] | None = None
         for c in self.choices(at_m):
             pr = self.probers[c.direction]
-            if c.direction in tried or not evidence.confirms(pr.tilted):
+            if c.direction in tried:
                 continue
             z = reachable_depth_m(c.descent, pr.sweeps, self.map, pr.in_reach)
             if z < low - 0.002:
-                key = (not pr.tilted, self._cost(c.direction, c.descent))
+                key = (
+                    not evidence.confirms(np.asarray(pr.axis)),
+                    pr.axis[2] > -0.05,
+                    self._cost(c.direction, c.descent),
+                )
                 if best is None or key < best[0]:
                     best = (key, c)
         return best[1] if best else None

@@ -70,16 +70,16 @@ def settle(
 
 
 def observation(
-    direction: int, ans: ProbeAnswer, lowest_m: float, tilted: bool
+    direction: int, ans: ProbeAnswer, lowest_m: float, axis: tuple[float, float, float]
 ) -> Observation | None:
     """What one descent says at the point (:class:`Observation`), or None (it never got onto
     the line)."""
     if ans.reason is ProbeReason.CONTACT and ans.contact_tip_m is not None:
         z = float(ans.contact_tip_m[2])
-        return Observation(direction, z, True, ans.tip_evident, tilted)
+        return Observation(direction, z, True, ans.tip_evident, axis)
     low = ans.lowest_m if ans.lowest_m is not None else lowest_m
     if math.isfinite(low):
-        return Observation(direction, float(low), False, tilted=tilted)
+        return Observation(direction, float(low), False, axis=axis)
     return None
 
 

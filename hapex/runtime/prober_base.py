@@ -13,12 +13,7 @@ from hapex.core.kinematics import ArmModel
 from hapex.core.need_planner import NeedPlanner
 from hapex.core.planners.base import Step, free_bfs, straightest_path
 from hapex.core.sweep import SweepCache
-from hapex.core.tip_evidence import (
-    TILTED_MIN_PITCH_DEG,
-    descent_pitch_refusal,
-    pitch_deg,
-    tip_evident,
-)
+from hapex.core.tip_evidence import descent_pitch_refusal, tip_evident
 from hapex.runtime.explorer import Explorer
 from hapex.runtime.motion import MoveKind, MoveOutcome
 from hapex.runtime.probe_answer import ContactPoint
@@ -80,10 +75,10 @@ class ProberBase(Explorer):
         return tip_evident(axis, lateral_n, axial_n, self.rig.profile.tool.probe_axial_max_deg)
 
     @property
-    def tilted(self) -> bool:
-        """The stick tilted down enough to confirm a level stick's contact
-        (:data:`hapex.core.tip_evidence.TILTED_MIN_PITCH_DEG`)."""
-        return pitch_deg(self.model.exploring_rotation()[:, 2]) >= TILTED_MIN_PITCH_DEG - 1e-9
+    def axis(self) -> tuple[float, float, float]:
+        """The stick's direction (root to tip, base frame) at this prober's direction."""
+        a = self.model.exploring_rotation()[:, 2]
+        return (float(a[0]), float(a[1]), float(a[2]))
 
     # -- geometry helpers --------------------------------------------------------------------
     def _q_front(self, cell: Index) -> np.ndarray | None:
