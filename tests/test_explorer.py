@@ -4,6 +4,7 @@ classified safely, and resume after an interrupted run (issues 4 and 5)."""
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -33,6 +34,7 @@ from hapex.core.control import StopReason
 from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.map import Classification, ExplorationMap, Reason
 from hapex.core.planners import make_planner
+from hapex.core.planners.base import Step
 from hapex.core.reach import ReachMap, compute_reach
 from hapex.core.world import Box, World, load_world
 from hapex.runtime.contact import classify_force
@@ -146,6 +148,49 @@ def test_entry_cell_without_a_collision_free_front_pose_is_blocked_with_a_reason
     assert cells.state((0, 0, 1)) is CellState.BLOCKED
     assert cells.reason((0, 0, 1)) is Reason.ENCLOSED
     assert any("(0, 0, 0)" in r and "front" in r for r in run.result.refusals)
+
+
+def test_leaving_after_an_exit_refused_part_way_plans_from_where_the_tip_stopped(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The exits through the near face are tried in turn. A transit to one stops at the
+    corner before a refused segment; the next exit's path starts at the cell the tip is in
+    then, not at the cell the search began from (a path from there would have its stopped
+    segment retract to a corner the tip never was at: seen on the 10x10x6 benchmark world,
+    'retract did not get back', BENCHMARKS 3a seventh session)."""
+    g = grid((4, 4, 2))
+    rig, _clock = make_rig(EMPTY, g)
+    ex = Explorer(rig, g, make_planner("sweep", g, 0), reach_of(g))
+    for i in g.indices():
+        ex.map.classify(i, CellState.FREE)
+    ex.current = (0, 0, 1)
+    starts: list[Index] = []
+
+    async def transit_to(step: Step) -> bool:
+        starts.append(step.path[0])
+        if len(starts) == 1:
+            ex.current = step.path[1]  # stopped at the first corner, the next segment refused
+            return False
+        ex.current = step.target
+        return True
+
+    @dataclass
+    class Reached:
+        reached: bool = True
+        ok: bool = True
+        stop: None = None
+
+    async def line(*_a: Any, **_kw: Any) -> Reached:
+        return Reached()
+
+    monkeypatch.setattr(ex, "_transit_to", transit_to)
+    monkeypatch.setattr(ex, "_line", line)
+    monkeypatch.setattr(ex, "_precheck", lambda *_a: Reached())
+    monkeypatch.setattr(ex, "_check_abort", lambda *_a: None)
+    assert asyncio.run(ex.leave_grid())
+    assert len(starts) == 2
+    assert starts[0] == (0, 0, 1) and starts[1] != (0, 0, 1)
+    assert ex.current is None
 
 
 # -- transits through known-free cells only --------------------------------------------------

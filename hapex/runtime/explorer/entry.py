@@ -166,7 +166,16 @@ class EntryMixin(ProbeMixin, TransitMixin):
                 for i, d in dist.items()
                 if i[2] == 0
             )
+        start = self.current
         for _c, _d, cell in exits:
+            if self.current != start:
+                # A refused exit left the tip part-way (a transit stops at the corner before a
+                # refused segment): the next exit's path starts where the tip is, not where the
+                # search began (a line from there was checked; the retract of a stopped
+                # segment goes back to the segment's first corner).
+                start = self.current
+                assert start is not None
+                _dist, parent = free_bfs(self.map, start)
             path = path_to(parent, cell)
             if len(path) > 1 and not await self._transit_to(Step(target=cell, path=path)):
                 continue

@@ -24,6 +24,14 @@ class TransitMixin(RetractMixin):
         # corner whose line passes the same check (hapex.core.transit_shortcut).
         corners = [step.segments[0][0], *(b for _a, b in step.segments)] if step.segments else []
         i = 0
+        if corners and self.current is not None and corners[0] != self.current:
+            # A path planned from a cell the tip has left: its lines would start elsewhere
+            # than planned and a stopped segment's retract would head for a corner the tip
+            # never was at.
+            self._defer(
+                step.target, f"transit from {corners[0]} refused: the tip is in {self.current}"
+            )
+            return False
 
         def line_ok(j: int) -> bool:
             return self._precheck(self.center(corners[i + j]), frozenset()).ok
