@@ -157,3 +157,26 @@ def test_a_tip_behind_a_wall_leaves_over_the_top_it_came_in_by() -> None:
     assert cells.state((1, 1, 2)) is CellState.FREE
     _assert_complete(world, g, dirs, cells, world_rule())
     assert arm_world_contacts(model(), path, world, every=5) == []
+
+
+def test_a_turn_refused_as_one_joint_move_goes_through_another_directions_pose() -> None:
+    """A table over the back of a 5-wide grid (a variant of ``table`` the explorer was not
+    tuned on; tests/obstacle_family.py, BENCHMARKS 3a seventh session). (3, 1, 2), under the
+    top beside a leg, is probe-able only held level 20 degrees left, from (3, 0, 2). When the
+    run turns to that direction, the one joint move from where the tip waits in front of the
+    grid to that direction's pose in front of an entry cell swings the stick into the grid
+    (a turn between wrist branches), at every entry cell: the direction was never used and the
+    cell was left blocked. Through another direction's pose at the same point, each joint path
+    checked, the turn is made and the cell classified."""
+    g = GridSpec.placed((5, 3, 3), 0.06, 0.66, -0.04)
+    s = g.cell_size_m
+    lo, hi = g.cell_bounds_m((1, 2, 1))[0], g.cell_bounds_m((4, 2, 2))[1]
+    top = Box(tuple(lo), (hi[0], hi[1], lo[2] + s / 2))
+    legs = tuple(_post(g, (w, 1, d), 1) for w in (1, 4) for d in (1, 2))
+    world = World("table 5x3x3", (top, *legs))
+    dirs = [d for d in profile_directions() if direction_pass_or_none(g, d) is not None]
+    cells, at, path = explore_by_direction(world, g, dirs, world_rule())
+    assert cells.state((3, 1, 2)) is CellState.FREE
+    assert at[(3, 1, 2)] == (0.0, 20.0)
+    _assert_complete(world, g, dirs, cells, world_rule())
+    assert arm_world_contacts(model(), path, world, every=5) == []

@@ -191,9 +191,16 @@ async def _reenter_towards(explorer: Explorer, launch: Index) -> bool:
         return False
     if explorer.current is not None and not await explorer.leave_grid():
         return False
-    for _n, e in sorted(entries):
-        if await explorer.enter_free(e):
-            return True
+    for via in (False, True) if explorer.turn_via else (False,):
+        # Direct turns at every entry first; turns through another direction's pose only
+        # where none has one.
+        explorer.turn_via_now = via
+        try:
+            for _n, e in sorted(entries):
+                if await explorer.enter_free(e):
+                    return True
+        finally:
+            explorer.turn_via_now = False
     return False
 
 
@@ -244,6 +251,7 @@ async def explore_passes(
             reachable_later=reachable_later,
         )
         made.probe_rule = rule
+        made.turn_via = tuple(tables)
         return made
 
     def make_explorer(j: int) -> Explorer:

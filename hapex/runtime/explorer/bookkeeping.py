@@ -12,7 +12,7 @@ from hapex.core.approach import LineCheck, check_line, planned_start
 from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.map import Classification, ExplorationMap, Reason
 from hapex.core.planners.base import Planner
-from hapex.core.probe_options import ProbeRule, tool_rule
+from hapex.core.probe_options import DirectionTable, ProbeRule, tool_rule
 from hapex.core.reach import ReachMap
 from hapex.runtime.contact_figures import (
     ContactFigures,
@@ -53,6 +53,12 @@ class ExplorerCore:
         self.final = final
         self.reachable_later = reachable_later
         self.enter_mid_face = False
+        # The candidate directions a turn of the tool may pass through (set by the direction
+        # groups, hapex.runtime.passes): where the one joint move onto this direction's pose
+        # is refused at every entry, the turn goes through another direction's pose at the
+        # same point.
+        self.turn_via: tuple[DirectionTable, ...] = ()
+        self.turn_via_now = False  # only once no entry has a direct turn (EntryMixin._enter)
         # The thesis's probe rule (lateral >= 40 deg off the stick, axial along it), from the
         # profile's [tool], in every explorer; None (set explicitly) makes any probe.
         self.probe_rule: ProbeRule | None = tool_rule(

@@ -6,8 +6,10 @@ from __future__ import annotations
 import numpy as np
 
 from hapex.core.approach import check_joint_path, planned_capsules
+from hapex.core.directions import angle_deg
 from hapex.core.grid import Index
 from hapex.core.planners.base import Step, free_bfs, path_to
+from hapex.core.probe_options import outside_configuration
 from hapex.runtime.explorer.probe import ProbeMixin
 from hapex.runtime.explorer.transit import TransitMixin
 from hapex.runtime.launch_check import launch_refusal
@@ -72,11 +74,16 @@ class EntryMixin(ProbeMixin, TransitMixin):
             # Reorienting: the whole joint path is checked against everything not known free
             # before the arm moves (and again one step ahead while it moves).
             path = check_joint_path(self.rig.model, self.rig.scene, q_now, q_front)
-            if not path.ok:
+            legs = [q_front] if path.ok else self._turn_via(q_now, q_front)
+            if not legs:
                 self.result.refusals.append(f"reorientation to the front of {cell}: {path.detail}")
                 return False
             self.status.phase = "to ready pose"
-            out = await self._joint_move(q_front)
+            for q in legs:
+                self._reset_latch()
+                out = await self._joint_move(q)
+                if not out.reached:
+                    break
         self._check_abort(out)
         if not out.reached:
             ev = out.stop
@@ -86,9 +93,52 @@ class EntryMixin(ProbeMixin, TransitMixin):
             return False
         return True
 
+    def _turn_via(self, q_now: np.ndarray, q_front: np.ndarray) -> list[np.ndarray]:
+        """Where the one joint move from ``q_now`` (the tip in front of the near face) to
+        ``q_front`` is refused (it swings the stick into the grid: a turn between wrist
+        branches), two: to another candidate direction's pose with the tip where it is, then
+        on to ``q_front``, both joint paths checked against everything not known free. The
+        directions nearest to the two ends' axes first; empty when none passes."""
+        if not self.turn_via_now:
+            return []
+        model, scene, s = self.rig.model, self.rig.scene, self.grid.cell_size_m
+        tip = np.asarray(model.fk_tip(q_now)[:3, 3], dtype=float)
+        near = self.grid.index_of((float(tip[0]) + s, float(tip[1]), float(tip[2])))
+        if near is None or near[2] != 0:
+            return []
+        a0 = model.fk_tip(q_now)[:3, 2]
+        a1 = model.fk_tip(q_front)[:3, 2]
+        for t in sorted(self.turn_via, key=lambda t: angle_deg(t.axis, a0) + angle_deg(t.axis, a1)):
+            q_mid = outside_configuration(t.model, scene, t.reach, near, tip)
+            if q_mid is None:
+                continue
+            if (
+                check_joint_path(model, scene, q_now, q_mid).ok
+                and check_joint_path(model, scene, q_mid, q_front).ok
+            ):
+                return [q_mid, q_front]
+        return []
+
     async def _enter(self) -> bool:
-        """Get the tip into a free cell of the grid; False when no entry cell is left."""
+        """Get the tip into a free cell of the grid; False when no entry cell is left. Every
+        entry cell with a direct turn first; only where none has one, turns through another
+        direction's pose (:meth:`_turn_via`, two joint moves instead of one)."""
         unenterable: list[Index] = []
+        if await self._enter_cells(unenterable):
+            return True
+        if self.turn_via:
+            self.turn_via_now = True
+            try:
+                if await self._enter_cells(unenterable):
+                    return True
+            finally:
+                self.turn_via_now = False
+        # The arm cannot get into the grid: say why for the cells it could not enter.
+        for cell in dict.fromkeys(unenterable):
+            self._defer(cell, "not enterable from the front")
+        return False
+
+    async def _enter_cells(self, unenterable: list[Index]) -> bool:
         for cell in self.entry_cells():
             if self.map.is_free(cell):
                 if await self.enter_free(cell):
@@ -106,9 +156,6 @@ class EntryMixin(ProbeMixin, TransitMixin):
             await self._probe(cell, self.front_point(cell), None)
             if self.map.is_free(cell):
                 return True
-        # The arm cannot get into the grid: say why for the cells it could not enter.
-        for cell in unenterable:
-            self._defer(cell, "not enterable from the front")
         return False
 
     async def enter_free(self, cell: Index) -> bool:
