@@ -151,3 +151,20 @@ def test_three_headings_that_agree_confirm() -> None:
     assert ev.confirms(np.asarray(D30R)) and not ev.confirms(np.asarray(_ax(50, 30)))
     ev.add(Observation(2, 0.2495, True, axis=D30R))
     assert ev.confirmed_tip_z_m == 0.2493
+
+
+def test_a_request_no_direction_got_onto_the_line_for_tries_the_next() -> None:
+    """Before any descent got onto the line (nothing seen), the next direction is any that
+    gets anywhere (the benchmark world's request under the overhang is answered at the
+    fourth); a confirmation search must not end the retries there."""
+    from hapex.runtime.probe_directions import DirectionalProber
+
+    asked: list[float] = []
+
+    class Stub:
+        def _deeper(self, at_m, than_m, tried):  # type: ignore[no-untyped-def]
+            asked.append(than_m)
+            return "next"
+
+    got = DirectionalProber._next(Stub(), (0.78, 0.0), TipEvidence(), {0})  # type: ignore[arg-type]
+    assert got == "next" and asked == [math.inf]

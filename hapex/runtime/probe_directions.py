@@ -328,7 +328,9 @@ class DirectionalProber:
         level stick near the robot could not leave the grid to turn the tool again: box
         family seed 7); else the one that gets deepest (:meth:`_deeper`)."""
         if not evidence.seen:
-            return None
+            # No direction got onto the line yet: any that gets anywhere (the benchmark world's
+            # request under the overhang is answered at the fourth).
+            return self._deeper(at_m, math.inf, tried)
         low = min(o.tip_z_m for o in evidence.seen)
         cand = evidence.candidate
         if cand is None:

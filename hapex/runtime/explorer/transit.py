@@ -3,6 +3,7 @@ straight segments, at transit speed."""
 
 from __future__ import annotations
 
+from hapex.core.control import StopReason
 from hapex.core.planners.base import Step
 from hapex.core.transit_shortcut import farthest_corner
 from hapex.runtime.explorer.retract import RetractMixin
@@ -11,6 +12,9 @@ from hapex.runtime.motion import MoveKind
 # How near the stick may be to a cell not known free at a transit's start for the retract back
 # there to open that cell to it (a tenth of the stop's overtravel budget).
 RETRACT_GRAZE_M = 0.0005
+# How near a cell a transit stopped by a predicted stick collision may have brought the stick:
+# a control step at transit speed (0.2 m/s x 20 ms = 4 mm), and a millimetre.
+PREDICTION_REACH_M = 0.005
 
 
 class TransitMixin(RetractMixin):
@@ -64,6 +68,12 @@ class TransitMixin(RetractMixin):
                 self._defer(
                     step.target, f"transit {a}->{b} stopped: {out.stop.detail if out.stop else ''}"
                 )
+                if out.stop is not None and out.stop.reason is StopReason.COLLISION_PREDICTED:
+                    # Stopped a step before the stick would have met a cell not known free:
+                    # the way back may graze it as the way out nearly did (the benchmark
+                    # world's request under the overhang, a transit at 0.42 m stopped on cell
+                    # (1, 8, 4); its retract was refused 4.6 mm back on the same cell, exit 4).
+                    grazed |= self._stick_cells_now(PREDICTION_REACH_M)
                 await self._retract(self.center(a), grazed)
                 return False
             self.current = b
