@@ -10,7 +10,7 @@ from hapex.core.coverage_sim import occupied_cells, reachable_free, simulate
 from hapex.core.grid import CellState, GridSpec
 from hapex.core.map import ExplorationMap
 from hapex.core.planners import PLANNERS, make_planner, merge_segments
-from hapex.core.planners.base import Step, straightest_path
+from hapex.core.planners.base import Step, free_bfs, straightest_path
 from hapex.core.planners.compact import CompactPlanner
 from hapex.core.planners.neural import ShuntingNetwork, ShuntingParams
 from hapex.core.world import Box, World, load_world
@@ -349,3 +349,25 @@ def test_sweep_beats_compact_on_seeded_random_box_worlds():
     mean = {name: sum(v) / len(v) for name, v in over.items()}
     assert mean["sweep"] < 0.10
     assert mean["sweep"] < mean["compact"]
+
+
+def test_the_breadth_first_search_by_the_neighbour_table_is_the_plain_one():
+    """free_bfs with a start of plain ints walks the grid's neighbour table (issue 9, seventh
+    session); with the same start as numpy ints it takes neighbours6 itself. Both give the same
+    distances and parents in the same order, on random maps of free cells."""
+    grid = GridSpec((5, 4, 3), 0.06, (0.5, -0.15, 0.0))
+    table = grid.neighbour_table()
+    assert list(table) == list(grid.indices())
+    assert all(table[c] == tuple(grid.neighbours6(c)) for c in grid.indices())
+    rng = np.random.default_rng(5)
+    cells = list(grid.indices())
+    for _ in range(60):
+        m = ExplorationMap(grid)
+        for c in cells:
+            if rng.random() < 0.7:
+                m.classify(c, CellState.FREE)
+        start = cells[int(rng.integers(len(cells)))]
+        by_table = free_bfs(m, start)
+        plain = free_bfs(m, tuple(np.int64(v) for v in start))
+        assert list(by_table[0].items()) == list(plain[0].items())
+        assert list(by_table[1].items()) == list(plain[1].items())

@@ -12,6 +12,7 @@ import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from enum import Enum
+from functools import lru_cache
 
 from hapex.errors import GridSpecError
 
@@ -126,6 +127,11 @@ class GridSpec:
         if d > 0:
             yield (w, h, d - 1)
 
+    def neighbour_table(self) -> dict[Index, tuple[Index, ...]]:
+        """Every cell's :meth:`neighbours6`, in that order, made once per grid shape (for the
+        breadth-first searches of the planners; a shared table: not to be changed)."""
+        return _neighbour_table(self.shape)
+
     def cell_bounds_m(
         self, index: Index
     ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
@@ -136,3 +142,9 @@ class GridSpec:
 
     def format_shape(self) -> str:
         return "x".join(str(n) for n in self.shape)
+
+
+@lru_cache(maxsize=8)
+def _neighbour_table(shape: tuple[int, int, int]) -> dict[Index, tuple[Index, ...]]:
+    g = GridSpec(shape, 1.0, (0.0, 0.0, 0.0))
+    return {i: tuple(g.neighbours6(i)) for i in g.indices()}

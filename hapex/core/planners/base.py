@@ -123,10 +123,24 @@ def free_bfs(
     parent: dict[Index, Index | None] = {start: None}
     queue = deque([start])
     grid = cells.grid
+    is_free = cells.is_free
+    if type(start) is tuple and all(type(v) is int for v in start):
+        # The grid's neighbour table: the same neighbours, the same order, the same objects
+        # as neighbours6 makes for a cell of plain ints (the search is in every planner step).
+        table = grid.neighbour_table()
+        while queue:
+            cur = queue.popleft()
+            d = dist[cur] + 1
+            for n in table.get(cur) or grid.neighbours6(cur):
+                if n not in dist and is_free(n):
+                    dist[n] = d
+                    parent[n] = cur
+                    queue.append(n)
+        return dist, parent
     while queue:
         cur = queue.popleft()
         for n in grid.neighbours6(cur):
-            if n not in dist and cells.is_free(n):
+            if n not in dist and is_free(n):
                 dist[n] = dist[cur] + 1
                 parent[n] = cur
                 queue.append(n)
