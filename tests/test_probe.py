@@ -164,13 +164,13 @@ def test_over_boxes_the_top_within_a_centimetre_over_free_floor_none(steps_run) 
     assert low.reason is ProbeReason.CONTACT and abs(low.elevation_m - LOW_TOP_M) < 0.01
     assert high.reason is ProbeReason.CONTACT and abs(high.elevation_m - HIGH_TOP_M) < 0.01
     # every contact kept with its tip position; the descents' contacts are over the boxes,
-    # each top felt at two directions that agree (a tilted stick's contact alone may be its
-    # side's: hapex.core.tip_evidence)
+    # each top felt twice: at two directions that agree, or by the same stick 1 cm further
+    # back (a tilted stick's contact alone may be its side's: hapex.core.tip_evidence)
     descents = [c for c in dp.contact_points if c.kind == "descent"]
     assert len(descents) == 4
-    assert {round(c.tip_m[0], 2) for c in descents} == {0.69}
+    assert all(abs(c.tip_m[0] - 0.69) < 0.016 for c in descents), descents
     for a in (low, high):
-        assert len(a.confirmed_by) == 2 and a.confirmed_by[0] != a.confirmed_by[1]
+        assert a.confirmed_by and "confirmed" in a.detail, a.detail
     assert rig.sim is not None
     from hapex.sim.audit import arm_world_contacts
 

@@ -37,6 +37,16 @@ as low as its tip (its side lies flat on a box top under it and reads the top's 
 it confirms only with a steeper stick of its heading. A stick pointing up does not descend
 (``descent_pitch_refusal``): its root is lower than its tip.
 
+**The same stick, a little further back.** A side contact on an edge rises by ``s tan(p)`` when
+the point moves ``s`` back along the stick's heading (the edge is then ``s cos(a)`` nearer
+along the body, whatever its direction ``a``); a tip on a flat top stays where it was. So a
+second descent of the same direction at a point ``shift_m`` back (``2 * tolerance / tan(p)``:
+the rise is twice the tolerance) that agrees confirms the first, for sticks at least
+``SHIFT_MIN_PITCH_DEG`` down (a shallower one would need a shift that leaves small tops; a
+point within ``tolerance / tan(p)`` of an edge at its own height could agree falsely, 5 mm
+at 30 degrees, about the tip's radius). No turn of the tool: the cheapest proof where the top
+is flat; where it is not, the two disagree and nothing is confirmed.
+
 Heights here are the tip centre's (m, base frame), as the descent reports them.
 """
 
@@ -55,6 +65,10 @@ CONFIRM_TOLERANCE_M = 0.003
 # The least step in tan(pitch) between two sticks of one heading whose agreeing contacts confirm
 # each other (see the module doc): 15 and 30 degrees down differ by 0.31, 30 and 45 by 0.42.
 CONFIRM_MIN_TAN_STEP = 0.3
+# The shift test (see the module doc): sticks at least this far down, shifts within these.
+SHIFT_MIN_PITCH_DEG = 30.0
+SHIFT_MIN_M = 0.005
+SHIFT_MAX_M = 0.015
 # Steeper than this the stick counts as straight down (its body over the tip).
 STRAIGHT_DOWN_MIN_PITCH_DEG = 80.0
 # The same heading, within this.
@@ -98,6 +112,15 @@ def independent(axis_a: np.ndarray, axis_b: np.ndarray) -> bool:
     return step >= CONFIRM_MIN_TAN_STEP
 
 
+def shift_m(axis_base: np.ndarray, tolerance_m: float = CONFIRM_TOLERANCE_M) -> float | None:
+    """How far back along its heading a stick along ``axis_base`` checks a contact (the shift
+    test, see the module doc); None for a stick too shallow or straight down."""
+    p = pitch_deg(axis_base)
+    if p < SHIFT_MIN_PITCH_DEG - 1e-6 or p >= STRAIGHT_DOWN_MIN_PITCH_DEG:
+        return None
+    return min(SHIFT_MAX_M, max(SHIFT_MIN_M, 2.0 * tolerance_m / math.tan(math.radians(p))))
+
+
 def tip_evident(
     axis_base: np.ndarray, lateral_n: float, axial_n: float, axial_max_deg: float
 ) -> bool:
@@ -130,9 +153,19 @@ class TipEvidence:
 
     tolerance_m: float = CONFIRM_TOLERANCE_M
     seen: list[Observation] = field(default_factory=list)
+    # Contacts the shift test confirmed (ids of observations in ``seen``).
+    shift_confirmed: set[int] = field(default_factory=set)
 
     def add(self, obs: Observation) -> None:
         self.seen.append(obs)
+
+    def add_shifted(self, of: Observation, tip_z_m: float | None) -> bool:
+        """The shift test's descent for the contact ``of``: its contact's tip height (None
+        without one); True when it agrees (``of`` confirmed)."""
+        ok = tip_z_m is not None and abs(tip_z_m - of.tip_z_m) <= self.tolerance_m
+        if ok:
+            self.shift_confirmed.add(id(of))
+        return ok
 
     @property
     def lowest_passed_m(self) -> float:
@@ -157,6 +190,8 @@ class TipEvidence:
         evident = [o for o in standing if o.evident]
         if evident:
             return min(o.tip_z_m for o in evident)
+        if any(id(o) in self.shift_confirmed for o in standing):
+            return min(o.tip_z_m for o in standing)
         for i, a in enumerate(standing):
             for b in standing[i + 1 :]:
                 if a.direction != b.direction and independent(

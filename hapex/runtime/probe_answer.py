@@ -15,7 +15,7 @@ class ContactPoint:
 
     t_s: float
     tip_m: tuple[float, float, float]
-    kind: str  # "descent" or "probe"
+    kind: str  # "descent", "descent_unconfirmed", "probe", "transit" or "joint"
     cell: Index | None
     request: int | None
     lateral_n: float

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -34,7 +34,7 @@ from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.kinematics import ArmModel
 from hapex.core.map import Classification, ExplorationMap
 from hapex.core.sweep import SweepCache
-from hapex.core.tip_evidence import Observation, TipEvidence
+from hapex.core.tip_evidence import Observation, TipEvidence, shift_m
 from hapex.runtime.explorer import ExploreResult, Observer
 from hapex.runtime.passes import Pass, merge_results, use_orientation
 from hapex.runtime.probe_settle import RETRY, observation, settle
@@ -305,6 +305,8 @@ class DirectionalProber:
             if obs is not None:
                 evidence.add(obs)
             answers.append((ans, obs, point if obs is not None and obs.contact else None))
+            if obs is not None and obs.contact and evidence.confirmed_tip_z_m is None:
+                await self._shift_test(pr, at_m, request, obs, evidence, total)
             if evidence.confirmed_tip_z_m is not None:
                 break
             if ans.reason not in RETRY and ans.reason is not ProbeReason.CONTACT:
@@ -316,6 +318,45 @@ class DirectionalProber:
         best.directions_tried = len(tried)
         best.attempts = total.attempts
         return best
+
+    async def _shift_test(
+        self,
+        pr: Prober,
+        at_m: tuple[float, float],
+        request: int | None,
+        obs: Observation,
+        evidence: TipEvidence,
+        total: ProbeAnswer,
+    ) -> None:
+        """The contact ``obs`` of ``pr``'s direction checked by a descent of the same direction
+        ``shift_m`` back along the stick's heading (:mod:`hapex.core.tip_evidence`): no turn
+        of the tool. Its contact point is the terrain's when it agrees."""
+        axis = np.asarray(pr.axis)
+        s = shift_m(axis)
+        if s is None or obs not in evidence.standing or obs.evident:
+            return
+        h = axis[:2] / float(np.linalg.norm(axis[:2]))
+        at2 = (float(at_m[0] - s * h[0]), float(at_m[1] - s * h[1]))
+        if not descent_candidates(self.grid, at2, pr.in_reach, self.tip_radius_m):
+            return
+        points0 = len(self.contact_points)
+        ans = await pr.answer(at2, request)
+        for key in ("cells_explored", "contacts", "tool_path_m", "sim_time_s", "wall_time_s"):
+            setattr(total, key, getattr(total, key) + getattr(ans, key))
+        tip = ans.contact_tip_m if ans.reason is ProbeReason.CONTACT else None
+        ok = evidence.add_shifted(obs, None if tip is None else float(tip[2]))
+        total.attempts.append(
+            {"direction_deg": list(direction_deg(pr.model)), "reason": ans.reason.value,
+             "lowest_m": ans.lowest_m, "cells_explored": ans.cells_explored,
+             "detail": f"shift test {1000 * s:.0f} mm back: {ans.detail}"
+                       f" ({'agrees' if ok else 'does not agree'})", "refusals": []}
+        )  # fmt: skip
+        if not ok:
+            for i in range(points0, len(self.contact_points)):
+                if self.contact_points[i].kind == "descent":
+                    self.contact_points[i] = replace(
+                        self.contact_points[i], kind="descent_unconfirmed"
+                    )
 
     def _next(
         self, at_m: tuple[float, float], evidence: TipEvidence, tried: set[int]

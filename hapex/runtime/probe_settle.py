@@ -45,9 +45,12 @@ def settle(
                 dp.probers[dp.current].classify(c, CellState.OCCUPIED)
         lowest.confirmed_by = [a.direction_deg for a, _ in agreeing if a.direction_deg]
         n = len(lowest.confirmed_by)
-        lowest.detail += (
-            f"; confirmed by {n} directions" if n > 1 else "; the stick straight down, axial"
-        )
+        if any(o.evident for _, o in agreeing):
+            lowest.detail += "; the stick straight down, axial"
+        elif n > 1:
+            lowest.detail += f"; confirmed by {n} directions"
+        else:
+            lowest.detail += "; confirmed by the same stick a little further back"
         return lowest
     others = [a for a, _, _ in answers if a.reason is not ProbeReason.CONTACT]
     best: ProbeAnswer | None = None
