@@ -204,32 +204,49 @@ def test_a_contact_of_the_sticks_side_is_not_taken_for_the_terrain() -> None:
     assert arm_world_contacts(model(), (p.q_rad for p in rig.executor.trajectory), world) == []
 
 
-def test_a_retract_that_ends_still_pressed_backs_off_further() -> None:
-    """Box family seed 2: the stick came to rest at a launch cell's centre pressed (2.0 N)
-    against a sliver of a box at the grid's near face, off the cell's probe line. In this order
-    of requests the next transit from there stopped the run at once ("force while stationary
-    ... before the transit moved", exit 4); in the bench's order a probe met it 0.3 mm into its
-    move and, backed out to the launch point, still pressed ("force still above threshold after
-    retract"). Now the stick backs off the way its last move came, a few millimetres, checked
-    as every move, and the run answers all three requests right."""
-    from hapex.sim.box_worlds import box_world
+def test_a_stick_left_pressed_at_rest_backs_off_the_way_it_came() -> None:
+    """The stick at rest pressed against something its last move met (box family seed 2: it
+    came to rest at a launch cell's centre pressed at 2.0 N against a sliver of a box off the
+    cell's probe line, and the next move stopped the run, "force while stationary ... before
+    the transit moved" or "force still above threshold after retract"). Here: a probe into a
+    cell a box fills, stopped on the contact with the stick pressed; it backs off the way the
+    probe came, a few millimetres in checked steps, until the force is under the thresholds."""
+    import numpy as np
+
+    from hapex.core.grid import CellState
+    from hapex.runtime.motion import MoveKind
 
     g = grid(SHAPE)
-    world, requests = box_world(g, 2)
+    target, launch = (2, 1, 2), (2, 1, 1)
+    lo = np.asarray(g.center_m(target)) - g.cell_size_m / 2
+    world = World("one", (Box(tuple(lo), tuple(lo + g.cell_size_m), "box"),))
     rig, clock = make_rig(world, g)
     dp = DirectionalProber(rig, g, passes(), ExplorationMap(g))
+    pr = next(p for p in dp.probers if p.rule_allows(launch, target) and launch in p.in_reach)
+    for c in g.indices():
+        if c != target:
+            pr.classify(c, CellState.FREE)  # the map and the collision scene
 
     async def body():  # type: ignore[no-untyped-def]
         async with rig:
-            return [await dp.answer(r.at_m, i) for i, r in enumerate(requests)]
+            from hapex.runtime.passes import use_orientation
 
-    answers = clock.run(body())
-    assert any("backed off" in r for r in dp.result.refusals)  # the case was met
-    for r, a in zip(requests, answers, strict=True):
-        if r.top_m is None:
-            assert a.reason is ProbeReason.NO_CONTACT, a.detail
-        else:
-            assert a.elevation_m == pytest.approx(r.top_m, abs=0.01), a.detail
-    from hapex.sim.audit import arm_world_contacts
+            use_orientation(rig, pr.model)
+            await pr.get_ready()
+            assert await pr._go_to_cell(launch), pr.result.refusals[-5:]
+            out = await pr._line(
+                pr.center(target), pr.probe_speed_mps, MoveKind.PROBE, frozenset({target})
+            )
+            pressed_at = rig.executor.tip_m()
+            pressed = rig.monitor.over_threshold
+            ok = await pr.ease_off()
+            return out, pressed, pressed_at, ok, rig.executor.tip_m()
 
-    assert arm_world_contacts(model(), (p.q_rad for p in rig.executor.trajectory), world) == []
+    out, pressed, pressed_at, ok, end = clock.run(body())
+    assert out.contact is not None and pressed  # at rest, still over the thresholds
+    assert ok and not rig.monitor.over_threshold
+    back = np.asarray(pressed_at) - np.asarray(end)
+    towards = np.asarray(pr.center(target)) - np.asarray(pr.center(launch))
+    assert 0.0 < float(np.linalg.norm(back)) <= 0.0105
+    assert float(back @ towards) > 0.95 * float(np.linalg.norm(back) * np.linalg.norm(towards))
+    assert any("backed off" in r for r in pr.result.refusals)

@@ -173,11 +173,13 @@ def test_a_request_no_direction_got_onto_the_line_for_tries_the_next() -> None:
 def test_the_same_stick_a_little_further_back_confirms_a_flat_top() -> None:
     """A side contact on an edge rises by s tan(p) when the point moves s back along the
     heading, whatever the edge's direction; a tip on a flat top stays."""
-    from hapex.core.tip_evidence import shift_m
+    from hapex.core.tip_evidence import SHIFT_TOLERANCE_M, shift_m
 
     s = shift_m(np.asarray(D30))
-    assert s is not None and s * math.tan(math.radians(30)) + 1e-12 >= 2 * CONFIRM_TOLERANCE_M
-    assert shift_m(np.asarray(_ax(15, 30))) is None  # too shallow
+    assert s is not None and s * math.tan(math.radians(30)) + 1e-12 >= 3 * SHIFT_TOLERANCE_M
+    s15 = shift_m(np.asarray(_ax(15, 30)))
+    assert s15 is not None and s15 * math.tan(math.radians(15)) >= 2.5 * SHIFT_TOLERANCE_M
+    assert shift_m(np.asarray(LEVEL45)) is None  # a level stick's side does not rise
     assert shift_m(np.asarray(_ax(90, 0))) is None  # straight down confirms itself
     for a_deg in (-50.0, 0.0, 35.0):  # the edge across the heading at angle a
         delta, p = 0.025, math.radians(30)
@@ -189,5 +191,6 @@ def test_the_same_stick_a_little_further_back_confirms_a_flat_top() -> None:
     ev.add(first)
     assert not ev.add_shifted(first, 0.0857 + s * math.tan(math.radians(35)))  # a side
     assert ev.confirmed_tip_z_m is None
+    assert not ev.add_shifted(first, 0.0857 + 1.6 * SHIFT_TOLERANCE_M)
     assert ev.add_shifted(first, 0.0859)
     assert ev.confirmed_tip_z_m == 0.0857

@@ -40,12 +40,13 @@ it confirms only with a steeper stick of its heading. A stick pointing up does n
 **The same stick, a little further back.** A side contact on an edge rises by ``s tan(p)`` when
 the point moves ``s`` back along the stick's heading (the edge is then ``s cos(a)`` nearer
 along the body, whatever its direction ``a``); a tip on a flat top stays where it was. So a
-second descent of the same direction at a point ``shift_m`` back (``2 * tolerance / tan(p)``:
-the rise is twice the tolerance) that agrees confirms the first, for sticks at least
-``SHIFT_MIN_PITCH_DEG`` down (a shallower one would need a shift that leaves small tops; a
-point within ``tolerance / tan(p)`` of an edge at its own height could agree falsely, 5 mm
-at 30 degrees, about the tip's radius). No turn of the tool: the cheapest proof where the top
-is flat; where it is not, the two disagree and nothing is confirmed.
+second descent of the same direction at a point ``shift_m`` back (``SHIFT_RISE *
+SHIFT_TOLERANCE_M / tan(p)``: the rise is three times the test's tolerance) that agrees
+within that tolerance confirms the first, for sticks at least ``SHIFT_MIN_PITCH_DEG`` down
+(a shallower one would need a shift that leaves small tops; a point within
+``SHIFT_TOLERANCE_M / tan(p)`` of an edge at its own height could agree falsely, 5.6 mm at 15
+degrees, about the tip's radius). No turn of the tool: the cheapest proof where the top is
+flat; where it is not, the two disagree and nothing is confirmed.
 
 Heights here are the tip centre's (m, base frame), as the descent reports them.
 """
@@ -65,8 +66,14 @@ CONFIRM_TOLERANCE_M = 0.003
 # The least step in tan(pitch) between two sticks of one heading whose agreeing contacts confirm
 # each other (see the module doc): 15 and 30 degrees down differ by 0.31, 30 and 45 by 0.42.
 CONFIRM_MIN_TAN_STEP = 0.3
-# The shift test (see the module doc): sticks at least this far down, shifts within these.
-SHIFT_MIN_PITCH_DEG = 30.0
+# The shift test (see the module doc): its tolerance (the same stick's two contacts on one flat
+# top differed by 1.0 mm at most in 37 tests of the box family, BENCHMARKS.md 6b; the side's
+# rose 6.5 and 6.8 mm where 6 were expected), sticks at least this far down, shifts within these.
+SHIFT_TOLERANCE_M = 0.0015
+# How many tolerances a side contact rises by at the shift (2.7 at 15 degrees, where the shift
+# is at its largest).
+SHIFT_RISE = 3.0
+SHIFT_MIN_PITCH_DEG = 15.0
 SHIFT_MIN_M = 0.005
 SHIFT_MAX_M = 0.015
 # Steeper than this the stick counts as straight down (its body over the tip).
@@ -112,13 +119,13 @@ def independent(axis_a: np.ndarray, axis_b: np.ndarray) -> bool:
     return step >= CONFIRM_MIN_TAN_STEP
 
 
-def shift_m(axis_base: np.ndarray, tolerance_m: float = CONFIRM_TOLERANCE_M) -> float | None:
+def shift_m(axis_base: np.ndarray, tolerance_m: float = SHIFT_TOLERANCE_M) -> float | None:
     """How far back along its heading a stick along ``axis_base`` checks a contact (the shift
     test, see the module doc); None for a stick too shallow or straight down."""
     p = pitch_deg(axis_base)
     if p < SHIFT_MIN_PITCH_DEG - 1e-6 or p >= STRAIGHT_DOWN_MIN_PITCH_DEG:
         return None
-    return min(SHIFT_MAX_M, max(SHIFT_MIN_M, 2.0 * tolerance_m / math.tan(math.radians(p))))
+    return min(SHIFT_MAX_M, max(SHIFT_MIN_M, SHIFT_RISE * tolerance_m / math.tan(math.radians(p))))
 
 
 def tip_evident(
@@ -162,7 +169,7 @@ class TipEvidence:
     def add_shifted(self, of: Observation, tip_z_m: float | None) -> bool:
         """The shift test's descent for the contact ``of``: its contact's tip height (None
         without one); True when it agrees (``of`` confirmed)."""
-        ok = tip_z_m is not None and abs(tip_z_m - of.tip_z_m) <= self.tolerance_m
+        ok = tip_z_m is not None and abs(tip_z_m - of.tip_z_m) <= SHIFT_TOLERANCE_M
         if ok:
             self.shift_confirmed.add(id(of))
         return ok

@@ -91,7 +91,7 @@ class RetractMixin(ExplorerCore):
         start, end = last
         if float(np.linalg.norm(self.rig.executor.tip_m() - end)) > 0.002:
             return False
-        return await self._ease_along(start - end, frozenset())
+        return await self._ease_along(start - end, self._stick_cells_now())
 
     async def _ease_along(self, u: np.ndarray, leaving: frozenset[Index]) -> bool:
         """From where the tip rests, on along ``u``, ``BACK_OFF_STEPS_M`` at most, each step
