@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -37,7 +37,14 @@ from hapex.core.sweep import SweepCache
 from hapex.core.tip_evidence import Observation, TipEvidence, shift_m
 from hapex.runtime.explorer import ExploreResult, Observer
 from hapex.runtime.passes import Pass, merge_results, use_orientation
-from hapex.runtime.probe_settle import RETRY, observation, settle
+from hapex.runtime.probe_settle import (
+    RETRY,
+    TOTALS,
+    add_totals,
+    observation,
+    settle,
+    unconfirm,
+)
 from hapex.runtime.probe_turn import turn_in_place
 from hapex.runtime.prober import ContactPoint, ProbeAnswer, Prober
 from hapex.runtime.rig import Rig
@@ -258,9 +265,10 @@ class DirectionalProber:
     async def answer(self, at_m: tuple[float, float], request: int | None = None) -> ProbeAnswer:
         """Answer one request: directions tried in turn (see the module doc) until one answers
         without a contact, or a contact is known to be the tip's (:mod:`hapex.core.
-        tip_evidence`: by itself with the stick straight down, else when a second direction's
-        contact agrees). A contact no second direction could check is no elevation:
-        ``unconfirmed_contact``, its height the bound ``lowest_m``."""
+        tip_evidence`: by itself with the stick straight down, by the same stick a little
+        further back (:meth:`_shift_test`), or when another direction's contact agrees that
+        could not share a side contact with it). A contact nothing could check is no
+        elevation: ``unconfirmed_contact``, its height the bound ``lowest_m``."""
         choices = self.choices(at_m)
         if not choices:
             return ProbeAnswer(
@@ -295,8 +303,7 @@ class DirectionalProber:
                  "lowest_m": ans.lowest_m, "cells_explored": ans.cells_explored,
                  "detail": ans.detail, "refusals": pr.result.refusals[refusals0:][-4:]}
             )  # fmt: skip
-            for key in ("cells_explored", "contacts", "tool_path_m", "sim_time_s", "wall_time_s"):
-                setattr(total, key, getattr(total, key) + getattr(ans, key))
+            add_totals(total, ans)
             obs = observation(nxt.direction, ans, pr.lowest_m, pr.axis)
             point = next(
                 (i for i in range(len(self.contact_points) - 1, points0 - 1, -1)
@@ -313,7 +320,7 @@ class DirectionalProber:
                 break  # no contact down to the grid's bottom, out of reach, stopped
             nxt = self._next(at_m, evidence, tried)
         best = settle(self, at_m, evidence, answers)
-        for key in ("cells_explored", "contacts", "tool_path_m", "sim_time_s", "wall_time_s"):
+        for key in TOTALS:
             setattr(best, key, getattr(total, key))
         best.directions_tried = len(tried)
         best.attempts = total.attempts
@@ -341,8 +348,7 @@ class DirectionalProber:
             return
         points0 = len(self.contact_points)
         ans = await pr.answer(at2, request)
-        for key in ("cells_explored", "contacts", "tool_path_m", "sim_time_s", "wall_time_s"):
-            setattr(total, key, getattr(total, key) + getattr(ans, key))
+        add_totals(total, ans)
         tip = ans.contact_tip_m if ans.reason is ProbeReason.CONTACT else None
         ok = evidence.add_shifted(obs, None if tip is None else float(tip[2]))
         total.attempts.append(
@@ -352,11 +358,7 @@ class DirectionalProber:
                        f" ({'agrees' if ok else 'does not agree'})", "refusals": []}
         )  # fmt: skip
         if not ok:
-            for i in range(points0, len(self.contact_points)):
-                if self.contact_points[i].kind == "descent":
-                    self.contact_points[i] = replace(
-                        self.contact_points[i], kind="descent_unconfirmed"
-                    )
+            unconfirm(self, range(points0, len(self.contact_points)))
 
     def _next(
         self, at_m: tuple[float, float], evidence: TipEvidence, tried: set[int]
@@ -365,9 +367,9 @@ class DirectionalProber:
         ones that get lower than it with what is known, the cheapest that could confirm it
         (:func:`hapex.core.tip_evidence.independent`), else the cheapest that could refute it
         (a tip that passes lower at the point shows it was the side's, and a third heading
-        agreeing confirms), level ones last (a
-        level stick near the robot could not leave the grid to turn the tool again: box
-        family seed 7); else the one that gets deepest (:meth:`_deeper`)."""
+        agreeing confirms), level ones last (a level stick near the robot could not leave the
+        grid to turn the tool again: box family seed 7); else the one that gets deepest
+        (:meth:`_deeper`)."""
         if not evidence.seen:
             # No direction got onto the line yet: any that gets anywhere (the benchmark world's
             # request under the overhang is answered at the fourth).

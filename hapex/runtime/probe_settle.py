@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
@@ -17,6 +18,22 @@ if TYPE_CHECKING:
 
 # Answers another direction may improve on.
 RETRY = (ProbeReason.NO_SAFE_DESCENT, ProbeReason.NO_SAFE_APPROACH)
+# What a request's attempts add up to.
+TOTALS = ("cells_explored", "contacts", "tool_path_m", "sim_time_s", "wall_time_s")
+
+
+def add_totals(total: ProbeAnswer, ans: ProbeAnswer) -> None:
+    """Add one attempt's cells, contacts, path and times to the request's ``total``."""
+    for key in TOTALS:
+        setattr(total, key, getattr(total, key) + getattr(ans, key))
+
+
+def unconfirm(dp: DirectionalProber, points: Iterable[int]) -> None:
+    """The descent contact points at ``points`` are not the terrain's: relabelled
+    ``descent_unconfirmed`` (terrain.json takes only ``descent`` points)."""
+    for i in points:
+        if dp.contact_points[i].kind == "descent":
+            dp.contact_points[i] = replace(dp.contact_points[i], kind="descent_unconfirmed")
 
 
 def settle(
@@ -29,14 +46,12 @@ def settle(
     the contacts of the other descents relabelled ``descent_unconfirmed``), else the best
     answer without a contact, else the unconfirmed contact."""
     standing = {id(o) for o in evidence.standing}
+    confirmed = evidence.confirmed_tip_z_m is not None
     agreeing = [
-        (a, o) for a, o, _ in answers
-        if o is not None and id(o) in standing and evidence.confirmed_tip_z_m is not None
+        (a, o) for a, o, _ in answers if confirmed and o is not None and id(o) in standing
     ]  # fmt: skip
-    for _a, o, point in answers:
-        if point is None or (o is not None and any(o is b for _, b in agreeing)):
-            continue
-        dp.contact_points[point] = replace(dp.contact_points[point], kind="descent_unconfirmed")
+    kept = {id(o) for _, o in agreeing}
+    unconfirm(dp, (p for _a, o, p in answers if p is not None and id(o) not in kept))
     if agreeing:
         lowest = min(agreeing, key=lambda ao: ao[1].tip_z_m)[0]
         for a, _ in agreeing:
