@@ -10,7 +10,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from hapex import mapio
+from hapex import map_export, mapio
 from hapex.core.grid import CellState, GridSpec
 from hapex.core.map import Classification, ExplorationMap, Reason
 from hapex.errors import ConfigError
@@ -203,7 +203,7 @@ def test_octomap_export_reads_back_through_the_library(tmp_path):
 
     m = sample_map()
     path = tmp_path / "map.bt"
-    assert mapio.export_octomap(m, path) == 3
+    assert map_export.export_octomap(m, path) == 3
     tree = octomap.OcTree(0.1)
     assert tree.readBinary(str(path).encode())
     assert tree.getResolution() == pytest.approx(0.1)
@@ -226,7 +226,7 @@ def test_ply_export_reads_back_through_plyfile(tmp_path):
 
     m = sample_map()
     path = tmp_path / "map.ply"
-    assert mapio.export_ply(m, path) == 6
+    assert map_export.export_ply(m, path) == 6
     ply = PlyData.read(str(path))
     v = ply["vertex"]
     assert len(v) == 6
@@ -238,8 +238,8 @@ def test_ply_export_reads_back_through_plyfile(tmp_path):
             continue
         i = by_index[index]
         assert (v["x"][i], v["y"][i], v["z"][i]) == pytest.approx(GRID.center_m(index), abs=1e-6)
-        assert v["state"][i] == mapio.STATE_CODES[state]
-        assert (v["red"][i], v["green"][i], v["blue"][i]) == mapio.STATE_COLOURS[state]
+        assert v["state"][i] == map_export.STATE_CODES[state]
+        assert (v["red"][i], v["green"][i], v["blue"][i]) == map_export.STATE_COLOURS[state]
 
 
 def test_a_kill_before_the_header_was_written_leaves_an_empty_journal(tmp_path):

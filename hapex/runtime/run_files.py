@@ -7,7 +7,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hapex import mapio
+from hapex import map_export, mapio
 from hapex.config import ArmDriver, Profile
 from hapex.core.grid import GridSpec
 from hapex.core.kinematics import ArmModel
@@ -71,8 +71,8 @@ def export_run(
     stick_radius_m: float,
 ) -> dict[str, Any]:
     """The OctoMap and PLY exports and the terrain; returns the terrain's summary."""
-    mapio.export_octomap(cells, out / "map.bt")
-    mapio.export_ply(cells, out / "map.ply", contacts=list(tips_m))
+    map_export.export_octomap(cells, out / "map.bt")
+    map_export.export_ply(cells, out / "map.ply", contacts=list(tips_m))
     return write_run_terrain(out, cells, contact_points, stick_radius_m)
 
 
