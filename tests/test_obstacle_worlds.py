@@ -180,3 +180,37 @@ def test_a_turn_refused_as_one_joint_move_goes_through_another_directions_pose()
     assert at[(3, 1, 2)] == (0.0, 20.0)
     _assert_complete(world, g, dirs, cells, world_rule())
     assert arm_world_contacts(model(), path, world, every=5) == []
+
+
+def test_a_turn_stopped_part_way_backs_out_of_the_grid(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Pillars in (1, h, 0) and (2, h, 2) of a 3x3x3 grid from 0.604 m (tests/obstacle_family.py
+    ``--set new``, pillars seed 1: drawn, not tuned on). A turn of the tool in front of the grid
+    passes its whole-path check (the straight joint path) but the arm's path is not that line,
+    and the control loop's step ahead stops it with the tip in the near layer. The run went on
+    as if the tip were in front of the grid: every later turn began inside it and was refused,
+    and (2, 0..1, 1..2), probe-able at 30 down / 30 right, were left blocked. The stopped turn
+    now backs out the way it came: whenever the tip is to be in front of the grid and is not
+    brought there, it is left outside the grid."""
+    from hapex.runtime.explorer.entry import EntryMixin
+
+    g = GridSpec.placed((3, 3, 3), 0.06, 0.604, -0.061, 0.019)
+    world = World("pillars seed 1", (_post(g, (1, 2, 0), 2), _post(g, (2, 2, 2), 2)))
+    left_inside: list[tuple[float, ...]] = []
+    go_to_front = EntryMixin._go_to_front
+
+    async def watched(self: EntryMixin, cell: Index) -> bool:
+        ok = await go_to_front(self, cell)
+        tip = tuple(float(v) for v in self.rig.executor.tip_m())
+        if not ok and self.current is None and g.index_of(tip) is not None:  # type: ignore[arg-type]
+            left_inside.append(tip)
+        return ok
+
+    monkeypatch.setattr(EntryMixin, "_go_to_front", watched)
+    dirs = [d for d in profile_directions() if direction_pass_or_none(g, d) is not None]
+    cells, _at, path = explore_by_direction(world, g, dirs, world_rule())
+    assert left_inside == []
+    for cell in [(2, 0, 1), (2, 0, 2), (2, 1, 1), (2, 1, 2)]:
+        assert cells.state(cell) not in (CellState.BLOCKED, CellState.UNKNOWN), cell
+    _assert_complete(world, g, dirs, cells, world_rule())
+    assert arm_world_contacts(model(), path, world, every=5) == []
+

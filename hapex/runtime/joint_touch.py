@@ -158,6 +158,24 @@ def back_poses(out: MoveOutcome, q_start: np.ndarray) -> list[np.ndarray]:
     return poses[1:] if len(poses) > 1 else poses
 
 
+async def back_along_path(
+    ex: RetractMixin,
+    out: MoveOutcome,
+    q_start: np.ndarray,
+    what: str,
+    leaving: frozenset = frozenset(),  # type: ignore[type-arg]
+) -> None:
+    """Back to ``q_start`` through the poses of the path the joint move ``out`` came by, the
+    force watched as a retract's; a stop (``what`` did not get back) when it does not."""
+    ex._reset_latch()
+    ex.status.phase = "retract"
+    for q in back_poses(out, q_start):
+        back = await move_joints(
+            ex.rig.executor, q, retract=True, open_cells=leaving | ex._stick_cells_now()
+        )
+        ex._backed(back, what)
+
+
 async def _back(
     ex: RetractMixin,
     out: MoveOutcome,
@@ -166,13 +184,7 @@ async def _back(
 ) -> None:
     """Back to ``q_start`` through the poses of the path the move came by, the force watched
     as a retract's; a stop when it does not get back."""
-    ex._reset_latch()
-    ex.status.phase = "retract"
-    for q in back_poses(out, q_start):
-        back = await move_joints(
-            ex.rig.executor, q, retract=True, open_cells=leaving | ex._stick_cells_now()
-        )
-        ex._backed(back, "joint move back after a touch")
+    await back_along_path(ex, out, q_start, "joint move back after a touch", leaving)
     if ex.rig.monitor.over_threshold:
         raise ExploreAborted(StopReason.CONTACT, "force still above threshold after backing out")
     ex._reset_latch()

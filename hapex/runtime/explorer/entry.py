@@ -80,10 +80,20 @@ class EntryMixin(ProbeMixin, TransitMixin):
                 return False
             self.status.phase = "to ready pose"
             for q in legs:
+                q_start = self.rig.executor.measured_q()
                 self._reset_latch()
                 out = await self._joint_move(q)
                 if not out.reached:
                     break
+            self._check_abort(out)
+            if not out.reached and out.contact is None:
+                # Stopped part-way (a step ahead would have met a cell not known free: the
+                # arm's path is not the straight joint path checked before it moved): back the
+                # way it came to where this move began (every leg begins with the tip at the
+                # same point in front of the grid), so the tip is not left inside the grid
+                # with the run taking it for out in front (pillars seed 1: every later turn
+                # then began there and was refused).
+                await self._joint_back(out, q_start)
         self._check_abort(out)
         if not out.reached:
             ev = out.stop

@@ -47,6 +47,15 @@ class RetractMixin(ExplorerCore):
             await on_joint_touch(self, out, q0)
         return out
 
+    async def _joint_back(self, out: MoveOutcome, q_start: np.ndarray) -> None:
+        """After a joint move of a turn stopped part-way (not on a contact: that one is backed
+        out by :mod:`hapex.runtime.joint_touch`): back through the poses of the path it came
+        by to ``q_start``, where it began. A stop when that does not get back, as a line
+        retract's."""
+        from hapex.runtime.joint_touch import back_along_path
+
+        await back_along_path(self, out, q_start, "joint move back after a stop")
+
     async def _retract(self, to_m: np.ndarray, leaving: frozenset[Index] = frozenset()) -> None:
         """Back along the line just travelled to where the move started; the stick may still
         be in the cells it is ``leaving``."""
