@@ -36,7 +36,14 @@ from dataclasses import dataclass
 
 from simrig import model, profile
 from test_directions import _box, direction_pass, direction_pass_or_none, explore_by_direction
-from test_obstacle_worlds import _post, obstacle_worlds, profile_directions, world_grid, world_rule
+from test_obstacle_worlds import (
+    _post,
+    _wall,
+    obstacle_worlds,
+    profile_directions,
+    world_grid,
+    world_rule,
+)
 
 from hapex.core.grid import GridSpec, Index
 from hapex.core.oracle import learnable, oracle
@@ -64,16 +71,6 @@ def _table(g: GridSpec, w: tuple[int, int], d: tuple[int, int], h: int) -> tuple
     top = Box(tuple(lo), (hi[0], hi[1], lo[2] + g.cell_size_m / 2))
     legs = tuple(_post(g, (ww, h - 1, dd), h - 1) for ww in w for dd in d)
     return (top, *legs)
-
-
-def _wall(g: GridSpec, d: int, gap: set[tuple[int, int]]) -> tuple[Box, ...]:
-    """A full wall across layer ``d`` but the (w, h) cells of ``gap``."""
-    return tuple(
-        _box(g, [(w, h, d), (w, h, d)], below_floor=h == 0)
-        for w in range(g.shape[0])
-        for h in range(g.shape[1])
-        if (w, h) not in gap
-    )
 
 
 def seen_worlds() -> Iterator[FamilyWorld]:

@@ -46,6 +46,16 @@ def _post(g: GridSpec, cell: Index, up_to_h: int, side_m: float = 0.03) -> Box:
     return Box((cx - side_m / 2, cy - side_m / 2, -0.40), (cx + side_m / 2, cy + side_m / 2, top))
 
 
+def _wall(g: GridSpec, d: int, gap: set[tuple[int, int]]) -> tuple[Box, ...]:
+    """A full wall across layer ``d`` but the (w, h) cells of ``gap``."""
+    return tuple(
+        _box(g, [(w, h, d), (w, h, d)], below_floor=h == 0)
+        for w in range(g.shape[0])
+        for h in range(g.shape[1])
+        if (w, h) not in gap
+    )
+
+
 def obstacle_worlds(g: GridSpec) -> dict[str, World]:
     """One world of each kind the issue names, every box inside the grid (or below it: the
     space around the grid is taken as free, so nothing may stand there)."""
@@ -142,16 +152,7 @@ def test_a_tip_behind_a_wall_leaves_over_the_top_it_came_in_by() -> None:
     (1, 1, 1) at another direction, is classified (it was left blocked when the run could not
     leave)."""
     g = GridSpec.placed((4, 4, 3), 0.06, 0.64, -0.06)
-    gap = {(1, 1), (2, 1), (1, 2), (2, 2)}
-    world = World(
-        "wall-gap 4x4x3",
-        tuple(
-            _box(g, [(w, h, 1), (w, h, 1)], below_floor=h == 0)
-            for w in range(4)
-            for h in range(4)
-            if (w, h) not in gap
-        ),
-    )
+    world = World("wall-gap 4x4x3", _wall(g, 1, {(1, 1), (2, 1), (1, 2), (2, 2)}))
     dirs = [d for d in profile_directions() if direction_pass_or_none(g, d) is not None]
     cells, _at, path = explore_by_direction(world, g, dirs, world_rule())
     assert cells.state((1, 1, 2)) is CellState.FREE
@@ -214,3 +215,21 @@ def test_a_turn_stopped_part_way_backs_out_of_the_grid(monkeypatch: pytest.Monke
     _assert_complete(world, g, dirs, cells, world_rule())
     assert arm_world_contacts(model(), path, world, every=5) == []
 
+
+def test_a_tip_behind_a_wall_rises_over_an_edge_when_straight_up_is_refused() -> None:
+    """A wall across layer 2 of a 4x4x4 grid from 0.644 m with a one-cell gap at (0, 1, 2)
+    (tests/obstacle_family.py ``--set new``, wall-gap seed 1: drawn, not tuned on). After the
+    probes from above at 50 down / 30 left the tip is in (0, 3, 3), the top row behind the
+    wall, and no way out was found: the line straight up is refused near a singularity, the
+    transit along the row to a cell with a way up stops on the wall's top. The run ended its
+    direction groups there and (0, 1, 3), probe-able from the gap cell held level 45 left, was
+    left blocked. Up to a point over an edge of the cell's top face the line passes; the tip
+    leaves over the top and the cell is classified."""
+    g = GridSpec.placed((4, 4, 4), 0.06, 0.644, -0.029, 0.019)
+    world = World("wall-gap seed 1", _wall(g, 2, {(0, 1)}))
+    dirs = [d for d in profile_directions() if direction_pass_or_none(g, d) is not None]
+    cells, at, path = explore_by_direction(world, g, dirs, world_rule())
+    assert cells.state((0, 1, 3)) is CellState.FREE
+    assert at[(0, 1, 3)] == (0.0, 45.0)
+    _assert_complete(world, g, dirs, cells, world_rule())
+    assert arm_world_contacts(model(), path, world, every=5) == []

@@ -59,25 +59,26 @@ class AboveMixin(EntryMixin):
 
     async def leave_over_top(self) -> bool:
         """Where the space over the grid is known free (``probe_rule.from_above``): through
-        known-free cells to a top-row cell, up to the point above it, over the top to the
-        point above the near edge and down in front of the grid: the way a probe from above
-        came in, back (a top-row cell behind a wall, say, whose way out through the wall's
-        gap is refused at this direction). Every line is checked before the arm moves; the
-        first move starts only once all three passed. False if there is none."""
+        known-free cells to a top-row cell, up out of it to a point over the top face, over
+        the top to the point above the near edge and down in front of the grid: the way a
+        probe from above came in, back (a top-row cell behind a wall, say, whose way out
+        through the wall's gap is refused at this direction). The way up is straight up to the
+        point above the cell, else up to one over an edge or corner of its top face
+        (:meth:`_over_top_routes`). Every line is checked before the arm moves; the first move
+        starts only once all three passed. False if there is none."""
         rule = self.probe_rule
         if self.current is None or rule is None or not rule.from_above:
             return self.current is None
         top = self.grid.shape[1] - 1
         dist, parent = free_bfs(self.map, self.current)
         for _d, cell in sorted((d, i) for i, d in dist.items() if i[1] == top):
-            front = self.front_point((cell[0], top, 0))
-            route = [
-                above_point(self.grid, cell),
-                front + np.array([0.0, 0.0, self.grid.cell_size_m]),
-                front,
-            ]
             q_cell = self.reach.q_of(cell)
-            if q_cell is None or not self._route_ok(q_cell, route):
+            if q_cell is None:
+                continue
+            routes = self._over_top_routes(cell)
+            route = next((r for r in routes if self._route_ok(q_cell, r, quiet=True)), None)
+            if route is None:
+                self._route_ok(q_cell, routes[0])  # the refusal of the way straight up, said
                 continue
             path = path_to(parent, cell)
             if len(path) > 1 and not await self._transit_to(Step(target=cell, path=path)):
@@ -97,7 +98,31 @@ class AboveMixin(EntryMixin):
             return True
         return False
 
-    def _route_ok(self, q_start: np.ndarray, route: list[np.ndarray]) -> bool:
+    def _over_top_routes(self, cell: Index) -> list[list[np.ndarray]]:
+        """The ways over the top from the top-row ``cell``: up to a point over its top face,
+        over the top to the point above the near edge, down to the point in front of the
+        grid. The point up is the one above the cell (:func:`above_point`) first, then, the
+        line straight up refused (wall-gap seed 1: near a singularity 1.6 cm over the top
+        face, behind the wall, where the transit along the row to a cell with a way up
+        stopped on the wall's top), the points a quarter and half a cell over the top face's
+        edges and corners, nearest first: the tip rises inside the cell's own column (the
+        rest of the way is over the grid, known free)."""
+        s = self.grid.cell_size_m
+        c = self.center(cell)
+        front = self.front_point((cell[0], self.grid.shape[1] - 1, 0))
+        rest = [front + np.array([0.0, 0.0, s]), front]
+        ups = [above_point(self.grid, cell)]
+        for dz in (0.75, 1.0):
+            for dx, dy in sorted(
+                ((dx, dy) for dx in (0.0, -0.5, 0.5) for dy in (0.0, -0.5, 0.5)),
+                key=lambda d: abs(d[0]) + abs(d[1]),
+            ):
+                u = c + s * np.array([dx, dy, dz])
+                if not any(np.allclose(u, v) for v in ups):
+                    ups.append(u)
+        return [[u, *rest] for u in ups]
+
+    def _route_ok(self, q_start: np.ndarray, route: list[np.ndarray], quiet: bool = False) -> bool:
         """Whether every line of ``route`` passes the checks before a move, from ``q_start``
         and each from the last one's end, nothing open."""
         model, scene = self.rig.model, self.rig.scene
@@ -105,7 +130,8 @@ class AboveMixin(EntryMixin):
         for p in route:
             chk = check_line(model, scene, q, p, frozenset())
             if not chk.ok or chk.q_end is None:
-                self.result.refusals.append(f"leaving over the top refused: {chk.detail}")
+                if not quiet:
+                    self.result.refusals.append(f"leaving over the top refused: {chk.detail}")
                 return False
             q = chk.q_end
         return True
