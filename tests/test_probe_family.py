@@ -250,3 +250,58 @@ def test_a_stick_left_pressed_at_rest_backs_off_the_way_it_came() -> None:
     assert 0.0 < float(np.linalg.norm(back)) <= 0.0105
     assert float(back @ towards) > 0.95 * float(np.linalg.norm(back) * np.linalg.norm(towards))
     assert any("backed off" in r for r in pr.result.refusals)
+
+
+def test_a_contact_whose_back_shift_cannot_be_made_is_checked_forward() -> None:
+    """Box family seed 5, (0.8132, 0.1495), a top at 0.1660 m with a box standing behind it
+    into the cells its stick crosses: the one contact (50 down, 30 left) could not be checked
+    5 mm back (the stick, further back, would cross a cell known occupied, and stopped above
+    the contact) and was ``unconfirmed_contact``; the same stick 5 mm forward agrees, and the
+    answer is the top."""
+    g = grid(SHAPE)
+    world, requests = box_world(g, 5)
+    at = (0.8132, 0.1495)
+    truth = next(r.top_m for r in requests if r.at_m == at)
+    rig, clock = make_rig(world, g)
+    dp = DirectionalProber(rig, g, passes(), ExplorationMap(g))
+
+    async def body():  # type: ignore[no-untyped-def]
+        async with rig:
+            return await dp.answer(at, 0)
+
+    ans = clock.run(body())
+    assert ans.reason is ProbeReason.CONTACT, (ans.detail, ans.attempts)
+    assert ans.elevation_m == pytest.approx(truth, abs=0.01)
+    details = [str(a["detail"]) for a in ans.attempts]
+    assert any("mm back: no contact" in d and "does not agree" in d for d in details), details
+    assert any("mm forward" in d and "(agrees)" in d for d in details), details
+    from hapex.sim.audit import arm_world_contacts
+
+    assert arm_world_contacts(model(), (p.q_rad for p in rig.executor.trajectory), world) == []
+
+
+def test_a_shift_whose_line_would_be_moved_into_its_column_is_not_made() -> None:
+    """Near a column's edge the descent's line is moved into the column: the line of a point
+    shifted back there is no shift along the heading, and is not descended (box family seed 1,
+    (0.7719, -0.1273) at 35 down, 60 right: the line 6 mm back was moved across the heading,
+    and its contact was taken to agree; seed 10, (0.7321, -0.0838) at 50 down, 30 right). Seed
+    10's forward line is a shift; seed 1's is not either (its point is within the margin of two
+    of its column's edges)."""
+    import numpy as np
+
+    from hapex.core.tip_evidence import is_shift, shift_lines, shift_m
+
+    g = grid(SHAPE)
+    every = frozenset(g.indices())
+    cases = (((0.7719, -0.1273), (35, -60), False), ((0.7321, -0.0838), (50, -30), True))
+    for at, (pitch, yaw), forward_ok in cases:
+        p, y = np.radians(pitch), np.radians(yaw)
+        axis = np.array([np.cos(p) * np.cos(y), np.cos(p) * np.sin(y), -np.sin(p)])
+        s = shift_m(axis)
+        assert s is not None
+        first = descent_candidates(g, at, every, 0.006)[0].line_m
+        back, forward = shift_lines(first, axis, s)
+        lines = [c.line_m for c in descent_candidates(g, back, every, 0.006)]
+        assert lines and not any(is_shift(first, ln, axis, s) for ln in lines)
+        lines = [c.line_m for c in descent_candidates(g, forward, every, 0.006)]
+        assert any(is_shift(first, ln, axis, s) for ln in lines) is forward_ok

@@ -194,3 +194,84 @@ def test_the_same_stick_a_little_further_back_confirms_a_flat_top() -> None:
     assert not ev.add_shifted(first, 0.0857 + 1.6 * SHIFT_TOLERANCE_M)
     assert ev.add_shifted(first, 0.0859)
     assert ev.confirmed_tip_z_m == 0.0857
+
+
+def _contact_tip_z(
+    xy: tuple[float, float], axis: np.ndarray, boxes: list[tuple[tuple, tuple]], r: float = 0.006
+) -> float:
+    """Where a stick along ``axis`` (a capsule: the tip's sphere and the body, radius ``r``,
+    0.30 m long) coming straight down at ``xy`` first meets one of ``boxes`` (min, max): the
+    tip's height then (bisection on the capsule's distance to the boxes, the body sampled every
+    0.2 mm)."""
+    a = np.asarray(axis, float) / float(np.linalg.norm(axis))
+    t = np.linspace(0.0, 0.30, 1501)
+
+    def clear(z: float) -> bool:
+        pts = np.array([xy[0], xy[1], z]) - t[:, None] * a
+        for lo, hi in boxes:
+            d = np.maximum(np.maximum(np.asarray(lo) - pts, pts - np.asarray(hi)), 0.0)
+            if float(np.min(np.linalg.norm(d, axis=1))) < r:
+                return False
+        return True
+
+    lo_z, hi_z = -0.2, 0.5
+    assert clear(hi_z) and not clear(lo_z)
+    for _ in range(40):
+        mid = 0.5 * (lo_z + hi_z)
+        lo_z, hi_z = (lo_z, mid) if clear(mid) else (mid, hi_z)
+    return hi_z
+
+
+def test_the_same_stick_a_little_further_forward_confirms_a_flat_top_and_no_edge() -> None:
+    """The shift test both ways, measured on the geometry of a stick coming down: the body's
+    side on the edge of a taller box behind the point falls by s tan(p) when the point moves s
+    forward along the heading (rises as much moved back), whatever the heading against the
+    edge; the tip on a flat top stays. So a forward shift confirms only the tip's contact."""
+    from hapex.core.tip_evidence import SHIFT_TOLERANCE_M, shift_lines, shift_m
+
+    floor = ((0.55, -0.30, -0.40), (0.95, 0.30, 0.0))
+    for pitch, yaw in ((15, 30), (30, 30), (30, -30), (50, 30), (35, 60), (50, -30)):
+        axis = _axis(pitch, yaw)
+        s = shift_m(axis)
+        assert s is not None
+        at = (0.80, 0.0)
+        back, forward = shift_lines(at, axis, s)
+        h = axis[:2] / np.linalg.norm(axis[:2])
+        assert np.allclose(np.subtract(forward, at), s * h)
+        assert np.allclose(np.subtract(back, at), -s * h)
+        # A tall box whose edge is 2.5 cm behind the point (the edge along y: at ``yaw`` to
+        # the normal of the heading).
+        tall = ((0.60, -0.30, -0.40), (at[0] - 0.025, 0.30, 0.20))
+        side = [_contact_tip_z(p, axis, [floor, tall]) for p in (at, back, forward)]
+        assert side[0] > 0.0 + 0.006 + 0.002  # the body met the edge, not the tip the floor
+        rise = s * math.tan(math.radians(pitch))
+        assert side[2] == pytest.approx(side[0] - rise, abs=3e-4)  # forward: it falls
+        assert side[1] == pytest.approx(side[0] + rise, abs=3e-4)  # back: it rises
+        ev = TipEvidence()
+        first = Observation(0, side[0], True, axis=tuple(axis))
+        ev.add(first)
+        assert not ev.add_shifted(first, side[2]) and not ev.add_shifted(first, side[1])
+        assert rise >= 2.5 * SHIFT_TOLERANCE_M
+        # The tip on a flat top, the same stick: the three agree.
+        top = ((0.70, -0.30, -0.40), (0.95, 0.30, 0.05))
+        tips = [_contact_tip_z(p, axis, [top]) for p in (at, back, forward)]
+        assert tips == pytest.approx([0.056] * 3, abs=1e-4)
+        assert ev.add_shifted(first, side[0] + 0.5 * SHIFT_TOLERANCE_M)
+
+
+def test_a_shift_is_along_the_heading_only() -> None:
+    """A shifted descent checks the first only when its line is the first's moved along the
+    heading: a line the descent moved into its column across the heading (a side contact on
+    an edge square to the heading would stay at its height) is no shift."""
+    from hapex.core.tip_evidence import is_shift, shift_lines
+
+    axis = _axis(30, 30)
+    first = (0.8038, 0.1290)
+    back, forward = shift_lines(first, axis, 0.0078)
+    assert is_shift(first, back, axis, 0.0078) and is_shift(first, forward, axis, 0.0078)
+    clamped = (back[0], first[1])  # the back line kept inside the column along y
+    assert not is_shift(first, clamped, axis, 0.0078)
+    assert not is_shift(first, first, axis, 0.0078)
+    h = axis[:2] / np.linalg.norm(axis[:2])
+    across = (first[0] - 0.0078 * h[1], first[1] + 0.0078 * h[0])
+    assert not is_shift(first, across, axis, 0.0078)

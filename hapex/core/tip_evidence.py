@@ -48,6 +48,18 @@ within that tolerance confirms the first, for sticks at least ``SHIFT_MIN_PITCH_
 degrees, about the tip's radius). No turn of the tool: the cheapest proof where the top is
 flat; where it is not, the two disagree and nothing is confirmed.
 
+**Or a little further forward.** The same argument with ``-s``: moved ``s`` forward along the
+heading, the edge is ``s cos(a)`` further along the body and a side contact on it falls by
+``s tan(p)``; a tip on a flat top stays. So where the descent ``s`` back felt nothing (the
+stick, further back, would cross a cell known occupied: box family seeds 5 and 10, a box behind
+the point standing into the cells the body passes) or is no shift (below), the same stick
+``s`` forward checks the contact (its body then further from what stands behind). A shift is
+one only along the heading: the second line is the first moved by ``s`` along it
+(:func:`is_shift`); a line the descent moves into its column (a point near a column's edge)
+by another amount, or across the heading (moved across it, a side contact on an edge square to
+the heading stays at its height: the body meets that edge at the same distance along it),
+checks nothing, and is not made.
+
 Heights here are the tip centre's (m, base frame), as the descent reports them.
 """
 
@@ -76,6 +88,9 @@ SHIFT_RISE = 3.0
 SHIFT_MIN_PITCH_DEG = 15.0
 SHIFT_MIN_M = 0.005
 SHIFT_MAX_M = 0.015
+# How near the shifted descent's line must be to the first's moved along the heading (a line
+# moved into its column by another amount is no shift: see the module doc).
+SHIFT_LINE_TOLERANCE_M = 0.0005
 # Steeper than this the stick counts as straight down (its body over the tip).
 STRAIGHT_DOWN_MIN_PITCH_DEG = 80.0
 # The same heading, within this.
@@ -126,6 +141,36 @@ def shift_m(axis_base: np.ndarray, tolerance_m: float = SHIFT_TOLERANCE_M) -> fl
     if p < SHIFT_MIN_PITCH_DEG - 1e-6 or p >= STRAIGHT_DOWN_MIN_PITCH_DEG:
         return None
     return min(SHIFT_MAX_M, max(SHIFT_MIN_M, SHIFT_RISE * tolerance_m / math.tan(math.radians(p))))
+
+
+def shift_lines(
+    line_m: tuple[float, float], axis_base: np.ndarray, s_m: float
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The shift test's two lines for a contact on ``line_m`` of a stick along ``axis_base``:
+    ``s_m`` back along its heading first, then ``s_m`` forward (see the module doc)."""
+    a = np.asarray(axis_base, float)
+    h = a[:2] / float(np.linalg.norm(a[:2]))
+    x, y = float(line_m[0]), float(line_m[1])
+    back = (x - s_m * float(h[0]), y - s_m * float(h[1]))
+    forward = (x + s_m * float(h[0]), y + s_m * float(h[1]))
+    return back, forward
+
+
+def is_shift(
+    first_m: tuple[float, float],
+    second_m: tuple[float, float],
+    axis_base: np.ndarray,
+    s_m: float,
+    tolerance_m: float = SHIFT_LINE_TOLERANCE_M,
+) -> bool:
+    """Whether the line ``second_m`` is ``first_m`` moved ``s_m`` back or forward along the
+    heading of a stick along ``axis_base``, within ``tolerance_m`` (only then does its contact
+    check the first's: see the module doc)."""
+    d = np.asarray(second_m, float) - np.asarray(first_m, float)
+    return any(
+        float(np.linalg.norm(d - (np.asarray(p) - np.asarray(first_m)))) <= tolerance_m
+        for p in shift_lines(first_m, axis_base, s_m)
+    )
 
 
 def tip_evident(

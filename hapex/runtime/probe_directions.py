@@ -34,7 +34,7 @@ from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.kinematics import ArmModel
 from hapex.core.map import Classification, ExplorationMap
 from hapex.core.sweep import SweepCache
-from hapex.core.tip_evidence import Observation, TipEvidence, shift_m
+from hapex.core.tip_evidence import Observation, TipEvidence, is_shift, shift_lines, shift_m
 from hapex.runtime.explorer import ExploreResult, Observer
 from hapex.runtime.passes import Pass, merge_results, use_orientation
 from hapex.runtime.probe_settle import (
@@ -266,9 +266,9 @@ class DirectionalProber:
         """Answer one request: directions tried in turn (see the module doc) until one answers
         without a contact, or a contact is known to be the tip's (:mod:`hapex.core.
         tip_evidence`: by itself with the stick straight down, by the same stick a little
-        further back (:meth:`_shift_test`), or when another direction's contact agrees that
-        could not share a side contact with it). A contact nothing could check is no
-        elevation: ``unconfirmed_contact``, its height the bound ``lowest_m``."""
+        further back or forward (:meth:`_shift_test`), or when another direction's contact
+        agrees that could not share a side contact with it). A contact nothing could check is
+        no elevation: ``unconfirmed_contact``, its height the bound ``lowest_m``."""
         choices = self.choices(at_m)
         if not choices:
             return ProbeAnswer(
@@ -313,7 +313,7 @@ class DirectionalProber:
                 evidence.add(obs)
             answers.append((ans, obs, point if obs is not None and obs.contact else None))
             if obs is not None and obs.contact and evidence.confirmed_tip_z_m is None:
-                await self._shift_test(pr, at_m, request, obs, evidence, total)
+                await self._shift_test(pr, ans, request, obs, evidence, total)
             if evidence.confirmed_tip_z_m is not None:
                 break
             if ans.reason not in RETRY and ans.reason is not ProbeReason.CONTACT:
@@ -329,36 +329,50 @@ class DirectionalProber:
     async def _shift_test(
         self,
         pr: Prober,
-        at_m: tuple[float, float],
+        first: ProbeAnswer,
         request: int | None,
         obs: Observation,
         evidence: TipEvidence,
         total: ProbeAnswer,
     ) -> None:
-        """The contact ``obs`` of ``pr``'s direction checked by a descent of the same direction
-        ``shift_m`` back along the stick's heading (:mod:`hapex.core.tip_evidence`): no turn
-        of the tool. Its contact point is the terrain's when it agrees."""
+        """The contact ``obs`` (of the answer ``first``) checked by a descent of the same
+        direction ``shift_m`` back along the stick's heading and, when that one felt nothing
+        (its stick, further back, stopped above the contact at a cell it may not cross) or
+        cannot be a shift (its line would be moved into its column), by one as far forward
+        (:mod:`hapex.core.tip_evidence`): no turn of the tool. Its contact point is the
+        terrain's when one agrees."""
         axis = np.asarray(pr.axis)
         s = shift_m(axis)
-        if s is None or obs not in evidence.standing or obs.evident:
+        if s is None or obs not in evidence.standing or obs.evident or first.line_m is None:
             return
-        h = axis[:2] / float(np.linalg.norm(axis[:2]))
-        at2 = (float(at_m[0] - s * h[0]), float(at_m[1] - s * h[1]))
-        if not descent_candidates(self.grid, at2, pr.in_reach, self.tip_radius_m):
-            return
-        points0 = len(self.contact_points)
-        ans = await pr.answer(at2, request)
-        add_totals(total, ans)
-        tip = ans.contact_tip_m if ans.reason is ProbeReason.CONTACT else None
-        ok = evidence.add_shifted(obs, None if tip is None else float(tip[2]))
-        total.attempts.append(
-            {"direction_deg": list(direction_deg(pr.model)), "reason": ans.reason.value,
-             "lowest_m": ans.lowest_m, "cells_explored": ans.cells_explored,
-             "detail": f"shift test {1000 * s:.0f} mm back: {ans.detail}"
-                       f" ({'agrees' if ok else 'does not agree'})", "refusals": []}
-        )  # fmt: skip
-        if not ok:
-            unconfirm(self, range(points0, len(self.contact_points)))
+        for way, at2 in zip(("back", "forward"), shift_lines(first.line_m, axis, s), strict=True):
+            # Only a column whose line is the shifted point itself (near a column's edge the
+            # line is moved into the column: box family seed 1's line 6 mm back was moved
+            # across the heading, and its contact "agreed"): no motion for one that is not.
+            cols = [
+                c.column for c in descent_candidates(self.grid, at2, pr.in_reach, self.tip_radius_m)
+                if is_shift(first.line_m, c.line_m, axis, s)
+            ]  # fmt: skip
+            if not cols:
+                continue
+            points0 = len(self.contact_points)
+            ans = await pr.answer(at2, request, prefer=cols[0])
+            add_totals(total, ans)
+            shifted = ans.line_m is not None and is_shift(first.line_m, ans.line_m, axis, s)
+            tip = ans.contact_tip_m if ans.reason is ProbeReason.CONTACT and shifted else None
+            ok = evidence.add_shifted(obs, None if tip is None else float(tip[2]))
+            total.attempts.append(
+                {"direction_deg": list(direction_deg(pr.model)), "reason": ans.reason.value,
+                 "lowest_m": ans.lowest_m, "cells_explored": ans.cells_explored,
+                 "detail": f"shift test {1000 * s:.0f} mm {way}: {ans.detail}"
+                           f" ({'agrees' if ok else 'does not agree'}"
+                           f"{'' if shifted else ': its line is no shift along the heading'})",
+                 "refusals": []}
+            )  # fmt: skip
+            if not ok:
+                unconfirm(self, range(points0, len(self.contact_points)))
+            if ok or (shifted and ans.reason is ProbeReason.CONTACT):
+                return  # confirmed, or a contact that disagrees: the side's, likely
 
     def _next(
         self, at_m: tuple[float, float], evidence: TipEvidence, tried: set[int]

@@ -65,7 +65,7 @@ def settle(
         elif n > 1:
             lowest.detail += f"; confirmed by {n} directions"
         else:
-            lowest.detail += "; confirmed by the same stick a little further back"
+            lowest.detail += "; confirmed by the same stick shifted along its heading"
         return lowest
     others = [a for a, _, _ in answers if a.reason is not ProbeReason.CONTACT]
     best: ProbeAnswer | None = None
