@@ -271,6 +271,12 @@ class ArmModel:
         oMf = self._data.oMf
         return np.array(oMf[self._tip_id].translation), np.array(oMf[self._sensor_id].translation)
 
+    def joint_origins_m(self, q: np.ndarray) -> np.ndarray:
+        """The origins of joints 1-6 at ``q`` (base frame, one row each, metres)."""
+        q = self._check_q(q)
+        self._update(q)
+        return np.array([self._data.oMi[j].translation for j in range(1, 7)])
+
     def tip_jacobian(self, q: np.ndarray) -> np.ndarray:
         """6x6 Jacobian of the tip: rows (vx, vy, vz, wx, wy, wz) of the tip point, expressed
         in base-frame axes (Pinocchio LOCAL_WORLD_ALIGNED); m/rad and rad/rad."""

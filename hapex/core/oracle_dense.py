@@ -11,17 +11,21 @@ this order (:class:`Stage`):
 
 1. the tool alone (stick, sensor, handle and the hand, link 6, all on the stick's axis)
    placed along the probe line meets a truly occupied cell (only the target open to the stick);
-2. IK at the launch from several seeds (the candidate directions' reach-table solutions at
+2. the arm's length (:class:`ArmLength`): joint 6's origin, on the stick's axis a fixed
+   distance behind the tip, would be farther from joint 2 than the links between them reach
+   whatever the joints (so no IK from any seed; none is tried);
+3. IK at the launch from several seeds (the candidate directions' reach-table solutions at
    that cell, the ready and home poses, seeded random configurations) does not converge, or
-   converges only past joint 2's or 3's limits;
-3. every converged solution fails the reach table's acceptance (singular, the robot body, the
+   converges only past joint 2's or 3's limits (the detail: the closest the tip came);
+4. every converged solution fails the reach table's acceptance (singular, the robot body, the
    arm folding onto itself);
-4. the probe line (:func:`hapex.core.approach.check_line`: IK along it, the arm and tool clear
+5. the probe line (:func:`hapex.core.approach.check_line`: IK along it, the arm and tool clear
    of the truly occupied cells) is refused from every accepted solution;
-5. probe-able.
+6. probe-able.
 
 A cell's verdict is the furthest stage any pair reached, with the count of pairs per stage: a
-cell whose pairs all end at stage 2 is beyond the arm at every direction whose tool fits.
+cell whose pairs all end at stage 2 is beyond the arm's length at every direction whose tool
+fits (a proof); one whose pairs end at stage 3 had no IK from any seed tried (evidence).
 Pure and synchronous.
 """
 
@@ -48,11 +52,12 @@ class Stage(IntEnum):
 
     RULE = 0
     TOOL = 1
-    NO_IK = 2
-    JOINT_LIMITS = 3
-    ACCEPTANCE = 4
-    LINE = 5
-    PROBEABLE = 6
+    ARM_LENGTH = 2
+    NO_IK = 3
+    JOINT_LIMITS = 4
+    ACCEPTANCE = 5
+    LINE = 6
+    PROBEABLE = 7
 
     @property
     def text(self) -> str:
@@ -62,6 +67,7 @@ class Stage(IntEnum):
 _TEXT = {
     Stage.RULE: "the probe rule refuses every launch",
     Stage.TOOL: "the tool (stick, sensor, handle, hand) meets an obstacle",
+    Stage.ARM_LENGTH: "beyond the arm's length: joint 6 farther from joint 2 than the links reach",
     Stage.NO_IK: "no IK: the arm does not put the tip at the launch with that stick axis",
     Stage.JOINT_LIMITS: "IK only past joint 2's or 3's limits",
     Stage.ACCEPTANCE: "IK, but singular, against the robot body or folded onto itself",
@@ -80,6 +86,53 @@ def hemisphere_directions(step_deg: float = 10.0) -> list[Direction]:
         for y in yaws if p < 90.0 else [0.0]:
             out.append(Direction(float(p), float(y)))
     return out
+
+
+# A pair is beyond the arm's length only this far past the bound (IK's tolerance is far below).
+ARM_LENGTH_MARGIN_M = 1e-3
+
+
+@dataclass(frozen=True)
+class ArmLength:
+    """Where no joint angles can put the tip: joint 6's origin lies on the stick's axis
+    ``behind_tip_m`` behind the tip, and at most ``radius_m`` from ``centre_m`` (joint 2's
+    origin is at a fixed distance from joint 1's axis and height along it, and joints 3-6's
+    origins are fixed offsets apart: their lengths summed, plus that distance, bound it about
+    the shoulder, the point of joint 1's axis level with joint 2)."""
+
+    centre_m: tuple[float, float, float]
+    radius_m: float
+    behind_tip_m: float
+
+    def wrist_distance_m(self, p_tip_m: np.ndarray, axis: np.ndarray) -> float:
+        """How far from ``centre_m`` joint 6's origin would be with the tip at ``p_tip_m`` and
+        the stick along ``axis`` (unit, pointing out of the tip)."""
+        wrist = np.asarray(p_tip_m, float) - self.behind_tip_m * np.asarray(axis, float)
+        return float(np.linalg.norm(wrist - np.asarray(self.centre_m)))
+
+    def beyond(self, p_tip_m: np.ndarray, axis: np.ndarray) -> bool:
+        return self.wrist_distance_m(p_tip_m, axis) > self.radius_m + ARM_LENGTH_MARGIN_M
+
+
+def arm_length(model: Any) -> ArmLength | None:
+    """The model's :class:`ArmLength`; None when joint 6's origin is not on the stick's axis
+    (then the bound does not hold)."""
+    q = np.zeros(6)
+    o = np.asarray(model.joint_origins_m(q), float)
+    T = np.asarray(model.fk_tip(q))
+    tip, z = T[:3, 3], T[:3, 2]
+    w = tip - o[5]
+    behind = float(w @ z)
+    if float(np.linalg.norm(w - behind * z)) > 1e-9:
+        return None
+    a1 = np.asarray(model.tip_jacobian(q))[3:, 0]
+    a1 = a1 / float(np.linalg.norm(a1))
+    r = o[1] - o[0]
+    centre = o[0] + float(r @ a1) * a1
+    radius = float(np.linalg.norm(o[1] - centre)) + sum(
+        float(np.linalg.norm(o[k + 1] - o[k])) for k in range(1, 5)
+    )
+    return ArmLength((float(centre[0]), float(centre[1]), float(centre[2])), radius, behind)
 
 
 class _AtRotation:
@@ -117,6 +170,8 @@ class DenseSettings:
     step_deg: float = 10.0
     random_seeds: int = 3
     tool_samples: int = 7
+    # End a pair at the arm's length before any IK (off: every pair whose tool fits is tried).
+    use_arm_length: bool = True
 
 
 def _tool_capsules(model: Any, q: np.ndarray) -> list[tuple[str, Part, float, float, float]]:
@@ -168,8 +223,9 @@ def dense_verdicts(
     lo, hi = np.where(np.isinf(lo), -np.pi, lo), np.where(np.isinf(hi), np.pi, hi)
     randoms = [rng.uniform(lo, hi) for _ in range(s.random_seeds)]
     dirs = hemisphere_directions(s.step_deg)
+    reach = arm_length(model) if s.use_arm_length else None
     return [
-        _verdict(model, grid, scene, free, t, rule, dirs, tool, seeds, seeds_at, randoms)
+        _verdict(model, grid, scene, free, t, rule, dirs, tool, seeds, seeds_at, randoms, reach)
         for t in cells
     ]
 
@@ -199,20 +255,22 @@ def _verdict(
     seeds: Sequence[np.ndarray],
     seeds_at: dict[Index, list[np.ndarray]] | None,
     randoms: list[np.ndarray],
+    reach: ArmLength | None = None,
 ) -> CellVerdict:
     center = np.asarray(grid.center_m(t), float)
     pairs: dict[Stage, int] = {}
-    best, detail = Stage.RULE, ""
+    best, detail, gap = Stage.RULE, "", np.inf
     for d in dirs:
         R = d.rotation()
         z = R[:, 2]
         at = _AtRotation(model, R)
         for n, p_n in _launches(grid, free, t, rule.from_above):
-            stage, why, _q = _pair(at, scene, t, n, p_n, center, z, rule, tool, seeds, seeds_at,
-                                   randoms)  # fmt: skip
+            stage, why, _q, g = _pair(at, scene, t, n, p_n, center, z, rule, tool, seeds,
+                                      seeds_at, randoms, reach)  # fmt: skip
             pairs[stage] = pairs.get(stage, 0) + 1
-            if stage > best:
-                best, detail = stage, why
+            # The furthest stage; within it the pair that came closest (the least gap).
+            if stage > best or (stage == best and g < gap):
+                best, detail, gap = stage, why, g
             if stage is Stage.PROBEABLE:
                 return CellVerdict(t, stage, (d, n), pairs, why)
     return CellVerdict(t, best, None, pairs, detail)
@@ -248,25 +306,33 @@ def _pair(
     seeds: Sequence[np.ndarray],
     seeds_at: dict[Index, list[np.ndarray]] | None,
     randoms: list[np.ndarray],
-) -> tuple[Stage, str, np.ndarray | None]:
+    reach: ArmLength | None = None,
+) -> tuple[Stage, str, np.ndarray | None, float]:
+    """(stage, detail, the joints of a probe found, the gap): at the arm's length how far
+    joint 6 would be past the bound, at IK the closest the tip came (metres; 0 otherwise)."""
     if not rule.allows(z, center - p_n):
-        return Stage.RULE, "", None
+        return Stage.RULE, "", None, 0.0
     if not _tool_fits(scene, t, p_n, center, z, tool):
-        return Stage.TOOL, "", None
+        return Stage.TOOL, "", None, 0.0
+    if reach is not None and reach.beyond(p_n, z):
+        d = reach.wrist_distance_m(p_n, z)
+        why = f"joint 6 would be {d:.3f} m from the shoulder, the links reach "
+        why += f"{reach.radius_m:.3f} m"
+        return Stage.ARM_LENGTH, why, None, d - reach.radius_m
     key = n if n is not None and n in (seeds_at or {}) else t
     candidates = list((seeds_at or {}).get(key, [])) + list(seeds) + randoms
     best, detail = Stage.NO_IK, ""
     settings = ReachSettings()
     tried: list[np.ndarray] = []
+    closest = {Stage.NO_IK: np.inf, Stage.JOINT_LIMITS: np.inf}
     for seed in candidates:
         a = solve_cell(at, p_n, np.asarray(seed, float), settings, check_step=False)  # type: ignore[arg-type]
-        if a.reason is ReachReason.IK_NOT_CONVERGED:
-            if best is Stage.NO_IK:
-                detail = f"closest {a.position_error_m * 1000:.0f} mm off"
-            continue
-        if a.reason is ReachReason.JOINT_LIMITS:
-            if best < Stage.JOINT_LIMITS:
-                best, detail = Stage.JOINT_LIMITS, f"{a.position_error_m * 1000:.0f} mm off"
+        if a.reason in (ReachReason.IK_NOT_CONVERGED, ReachReason.JOINT_LIMITS):
+            st = Stage.NO_IK if a.reason is ReachReason.IK_NOT_CONVERGED else Stage.JOINT_LIMITS
+            closest[st] = min(closest[st], a.position_error_m)
+            if best <= st:
+                best = st
+                detail = f"closest {closest[st] * 1000:.0f} mm off"
             continue
         if a.reason is not ReachReason.IN_REACH:
             if best < Stage.ACCEPTANCE:
@@ -277,6 +343,6 @@ def _pair(
         tried.append(a.q)
         chk = check_line(at, scene, a.q, center, frozenset({t}))
         if chk.ok:
-            return Stage.PROBEABLE, "", a.q
+            return Stage.PROBEABLE, "", a.q, 0.0
         best, detail = Stage.LINE, chk.detail
-    return best, detail, None
+    return best, detail, None, float(closest.get(best, 0.0))
