@@ -275,3 +275,44 @@ def test_a_shift_is_along_the_heading_only() -> None:
     h = axis[:2] / np.linalg.norm(axis[:2])
     across = (first[0] - 0.0078 * h[1], first[1] + 0.0078 * h[0])
     assert not is_shift(first, across, axis, 0.0078)
+
+
+def test_a_contact_whose_shift_disagreed_is_not_confirmed_by_a_pair() -> None:
+    """Two pitches of one heading over an edge just behind the tip (6 to 10 mm: the tip's
+    sphere misses it, the stick's underside does not) touch it at one height, measured on a
+    capsule coming down; the shift back sees the edge (the contact rises). A contact whose
+    shift disagreed is then not confirmed by such a pair (box family seed 17: answered 2.6 cm
+    over the truth so)."""
+    from hapex.core.tip_evidence import shift_m
+
+    floor = ((0.55, -0.30, -0.40), (0.95, 0.30, 0.0))
+    tall = ((0.60, -0.30, -0.40), (0.80 - 0.007, 0.30, 0.20))  # its edge 7 mm behind in x
+    a30, a45 = _axis(30, 30), _axis(45, 30)
+    z30 = _contact_tip_z((0.80, 0.0), a30, [floor, tall])
+    z45 = _contact_tip_z((0.80, 0.0), a45, [floor, tall])
+    assert z30 > 0.19 and z45 > 0.19  # sides: the floor is at 0
+    assert abs(z30 - z45) <= CONFIRM_TOLERANCE_M  # the pair agrees on the edge
+    assert independent(a30, a45)
+    s = shift_m(a30)
+    assert s is not None
+    h = a30[:2] / np.linalg.norm(a30[:2])
+    z_back = _contact_tip_z((0.80 - s * h[0], -s * h[1]), a30, [floor, tall])
+    ev = TipEvidence()
+    first = Observation(0, z30, True, axis=tuple(a30))
+    ev.add(first)
+    assert not ev.add_shifted(first, z_back)  # it rose: the side's
+    ev.add(Observation(1, z45, True, axis=tuple(a45)))
+    assert ev.confirmed_tip_z_m is None and ev.verdict is Verdict.OPEN
+    assert not ev.confirms(a45)
+    # Without a shift that disagreed, the same pair confirms (the rule's known blind spot).
+    ev2 = TipEvidence()
+    ev2.add(Observation(0, z30, True, axis=tuple(a30)))
+    ev2.add(Observation(1, z45, True, axis=tuple(a45)))
+    assert ev2.confirmed_tip_z_m is not None
+    # A shifted descent without a contact (stopped above it) refutes nothing.
+    ev3 = TipEvidence()
+    o = Observation(0, z30, True, axis=tuple(a30))
+    ev3.add(o)
+    assert not ev3.add_shifted(o, None)
+    ev3.add(Observation(1, z45, True, axis=tuple(a45)))
+    assert ev3.confirmed_tip_z_m is not None

@@ -60,6 +60,18 @@ by another amount, or across the heading (moved across it, a side contact on an 
 the heading stays at its height: the body meets that edge at the same distance along it),
 checks nothing, and is not made.
 
+**A shift that disagrees.** The pairs' argument leaves the edges near the tip: the stick's
+radius puts its underside ``r / cos(p)`` under its axis, so two pitches of one heading over an
+edge 6 to 10 mm behind the tip agree within ``CONFIRM_TOLERANCE_M`` (30 and 45 down: 1.0 mm
+for an edge 6 mm behind, 2.9 mm for 10 mm; measured on a capsule coming down,
+tests/test_tip_evidence.py), where the tip's sphere just misses it. Box family seed 17 was
+answered 2.6 cm over the truth so: its descent line, moved 1.2 cm from the request into a
+column, passed 7 mm in front of a taller box's edge, and 30 and 45 down touched that edge at
+one height. The shift test sees such an edge: the same stick moved back rises on it (there by
+4.7 mm). So a contact whose shift (a true one, with a contact) disagreed is not the tip's as far
+as the pairs and the three headings go (``shift_refuted``): only a check of its own (straight
+down) confirms it; it still bounds the terrain, and a lower descent still refutes it.
+
 Heights here are the tip centre's (m, base frame), as the descent reports them.
 """
 
@@ -205,8 +217,10 @@ class TipEvidence:
 
     tolerance_m: float = CONFIRM_TOLERANCE_M
     seen: list[Observation] = field(default_factory=list)
-    # Contacts the shift test confirmed (ids of observations in ``seen``).
+    # Contacts the shift test confirmed (ids of observations in ``seen``), and those whose
+    # shifted descent met a contact that disagreed (see the module doc).
     shift_confirmed: set[int] = field(default_factory=set)
+    shift_refuted: set[int] = field(default_factory=set)
 
     def add(self, obs: Observation) -> None:
         self.seen.append(obs)
@@ -217,6 +231,8 @@ class TipEvidence:
         ok = tip_z_m is not None and abs(tip_z_m - of.tip_z_m) <= SHIFT_TOLERANCE_M
         if ok:
             self.shift_confirmed.add(id(of))
+        elif tip_z_m is not None:
+            self.shift_refuted.add(id(of))
         return ok
 
     @property
@@ -229,6 +245,11 @@ class TipEvidence:
         """Contacts no descent has got lower than: each still may be the tip's."""
         low = min((o.tip_z_m for o in self.seen), default=math.inf)
         return [o for o in self.seen if o.contact and o.tip_z_m <= low + self.tolerance_m]
+
+    @property
+    def provable(self) -> list[Observation]:
+        """The standing contacts another direction may confirm: not shift-refuted."""
+        return [o for o in self.standing if id(o) not in self.shift_refuted]
 
     @property
     def verdict(self) -> Verdict:
@@ -244,24 +265,25 @@ class TipEvidence:
             return min(o.tip_z_m for o in evident)
         if any(id(o) in self.shift_confirmed for o in standing):
             return min(o.tip_z_m for o in standing)
-        for i, a in enumerate(standing):
-            for b in standing[i + 1 :]:
+        provable = self.provable
+        for i, a in enumerate(provable):
+            for b in provable[i + 1 :]:
                 if a.direction != b.direction and independent(
                     np.asarray(a.axis), np.asarray(b.axis)
                 ):
-                    return min(o.tip_z_m for o in standing)
-        if len(_headings(o.axis for o in standing)) >= 3:
-            return min(o.tip_z_m for o in standing)
+                    return min(o.tip_z_m for o in provable)
+        if len(_headings(o.axis for o in provable)) >= 3:
+            return min(o.tip_z_m for o in provable)
         return None
 
     def confirms(self, axis: np.ndarray) -> bool:
         """Whether an agreeing contact of a stick along ``axis`` would confirm the standing ones:
         independent of one of them, or a third heading."""
-        standing = self.standing
-        if any(independent(np.asarray(o.axis), np.asarray(axis)) for o in standing):
+        provable = self.provable
+        if any(independent(np.asarray(o.axis), np.asarray(axis)) for o in provable):
             return True
-        heads = _headings(o.axis for o in standing)
-        return len(heads) >= 2 and len(_headings([*(o.axis for o in standing), axis])) >= 3
+        heads = _headings(o.axis for o in provable)
+        return len(heads) >= 2 and len(_headings([*(o.axis for o in provable), axis])) >= 3
 
     @property
     def candidate(self) -> Observation | None:

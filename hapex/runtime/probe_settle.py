@@ -48,7 +48,9 @@ def settle(
     standing = {id(o) for o in evidence.standing}
     confirmed = evidence.confirmed_tip_z_m is not None
     agreeing = [
-        (a, o) for a, o, _ in answers if confirmed and o is not None and id(o) in standing
+        (a, o) for a, o, _ in answers
+        if confirmed and o is not None and id(o) in standing
+        and id(o) not in evidence.shift_refuted
     ]  # fmt: skip
     kept = {id(o) for _, o in agreeing}
     unconfirm(dp, (p for _a, o, p in answers if p is not None and id(o) not in kept))
