@@ -227,6 +227,10 @@ class GridConfig:
     # only the front is known free (the thesis: the robot came from there); something may
     # stand above a grid smaller than its world.
     above_known_free: bool = False
+    # Whether a cell no ordinary probe reaches may be probed with the stick (only) let through
+    # cells not known yet, once nothing else is left (hapex.core.probe_through; a contact on
+    # such a probe is placed nowhere).
+    through_probes: bool = True
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.cell_size_m) and self.cell_size_m > 0.0):

@@ -202,7 +202,7 @@ def measure(fw: FamilyWorld) -> dict[str, object]:
     tables = [direction_pass(g, d).table for d in dirs]
     body = (prof.body.min_m, prof.body.max_m, model().body_exempt_capsules())
     truth = oracle(g, world, tables, rule, *body)
-    learn = learnable(g, world, tables, rule, *body)
+    learn = learnable(g, world, tables, rule, *body, through=prof.grid.through_probes)
     share, missed = truth.completeness(cells)
     missed_learnable: list[Index] = [i for i in missed if i in learn.probeable]
     return {

@@ -16,7 +16,10 @@ can gain: starting from nothing known, a cell joins when some candidate probe of
 with the cells learned so far (free ones open the scene), until nothing more joins. Knowing more
 only ever frees obstacles, so the order does not matter and the result is what any explorer
 with these directions could classify at best; the cells probe-able but not learnable need
-knowledge no probe can give.
+knowledge no probe can give. With ``through`` it also takes the through probes the explorer
+makes last (the stick let through cells not known yet: it can find a cell free, never
+occupied); knowing more can then also refuse one (a crossed cell found occupied), so the
+fixpoint is what this order of learning gives.
 """
 
 from __future__ import annotations
@@ -25,10 +28,14 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
+from hapex.core.approach import check_line
 from hapex.core.collision import CollisionScene
 from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.map import ExplorationMap
 from hapex.core.probe_options import DirectionTable, ProbeRule, RefusalCache, probeable_cells
+from hapex.core.probe_through import openable, probeable_through
 from hapex.core.world import World
 
 
@@ -113,11 +120,18 @@ def learnable(
     body_min_m: Sequence[float],
     body_max_m: Sequence[float],
     body_exempt: Sequence[str] = (),
+    through: bool = False,
 ) -> OracleResult:
     """The cells a probing run could classify at best (see the module): the fixpoint of
-    :func:`probeable_cells` from nothing known, with the ground truth answering each probe."""
+    :func:`probeable_cells` from nothing known, with the ground truth answering each probe.
+    ``through``: also the through probes (:mod:`hapex.core.probe_through`, as the explorer
+    makes them once nothing else is left): one teaches its target only when the target is
+    truly free and the stick, in truth, meets nothing on the way (a contact on one is placed
+    nowhere)."""
     occupied = truth_occupied(grid, world)
     scene = truth_scene(grid, body_min_m, body_max_m, body_exempt)
+    truth = truth_scene(grid, body_min_m, body_max_m, body_exempt)
+    truth.sync_free(i for i in grid.indices() if i not in occupied)
     known_free: set[Index] = set()
     how: dict[Index, tuple[int, Index | None]] = {}
     cache: RefusalCache = {}
@@ -128,6 +142,15 @@ def learnable(
             if t in how:
                 continue
             hit = probeable_cells(tables, scene, grid, known_free, [t], rule, cache=cache)
+            if t not in hit and through and t not in occupied:
+                unknown = openable(grid, [i for i in grid.indices() if i not in how], known_free)
+                crossing = probeable_through(tables, scene, grid, known_free, unknown, [t], rule)
+                if t in crossing:
+                    k, launch, _cells = crossing[t]
+                    q = tables[k].reach.q_of(launch)
+                    end = np.asarray(grid.center_m(t), dtype=float)
+                    if q is not None and check_line(tables[k].model, truth, q, end, {t}).ok:
+                        hit = {t: (k, launch)}
             if t not in hit:
                 continue
             how[t] = hit[t]

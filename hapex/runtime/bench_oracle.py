@@ -4,6 +4,7 @@ classify with full knowledge of the world, and how much of that a run classified
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -28,8 +29,11 @@ def world_oracle(
 def world_learnable(
     profile: Profile, grid: GridSpec, world: World, passes: list[Pass]
 ) -> OracleResult:
-    """:func:`hapex.core.oracle.learnable` with the profile's candidate directions."""
-    return _with_profile(learnable, profile, grid, world, passes)
+    """:func:`hapex.core.oracle.learnable` with the profile's candidate directions (and its
+    through probes)."""
+    return _with_profile(
+        partial(learnable, through=profile.grid.through_probes), profile, grid, world, passes
+    )
 
 
 def _with_profile(

@@ -326,6 +326,9 @@ def _summary(
         "tool_path_m": rig.executor.tool_path_m,
         "contacts": r.contacts,
         "contacts_outside_target": r.contacts_outside_target,
+        # Probes with the stick let through unknown cells, and their contacts (placed nowhere).
+        "through_probes": r.through_probes,
+        "through_contacts": r.through_contacts,
         # Cells held free that the stick touched something in during a transit (each in
         # map.json and the journal with what it was and why: hapex.runtime.transit_touch).
         "corrections": len(explorer.map.corrections()),

@@ -16,16 +16,19 @@ The loop, on the shared map:
    joint path checked the whole way), re-enter and explore with the planner at that direction.
 3. Repeat until no direction has a possible probe. A direction whose group classified nothing
    is not tried again until the map learns something.
+4. Then the through probes (:mod:`hapex.core.probe_through`, ``[grid] through_probes``): the
+   direction nearest first with a probe whose stick, and only the stick, crosses cells not known
+   yet; after each such group, back to 1 (what it learned may open ordinary probes).
 
 Only then does a cell get its final not-reached state: out of reach (no direction reaches it),
-or blocked (no direction gives a safe probe with all that is known at the end; ``enclosed`` when
-walled in). The probe rule is the profile's unless one is given; with a single direction this is
-the explorer's single run under that rule.
+or blocked (no direction gives a safe probe with all that is known at the end, not even a
+through probe; ``enclosed`` when walled in). The probe rule is the profile's unless one is
+given; with a single direction this is the explorer's single run under that rule.
 """
 
 from __future__ import annotations
 
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Collection
 from dataclasses import dataclass, fields
 
 from hapex.core.directions import angle_deg
@@ -37,14 +40,15 @@ from hapex.core.probe_options import (
     DirectionTable,
     ProbeRule,
     RefusalCache,
-    is_above,
     probeable_cells,
     tool_rule,
 )
+from hapex.core.probe_through import ThroughCache, openable, probeable_through
 from hapex.core.reach import ReachMap
 from hapex.runtime.explorer import Explorer, ExploreResult, Observer
 from hapex.runtime.inside_turn import leave_turning, turn_inside_towards
 from hapex.runtime.offload import off_loop
+from hapex.runtime.probe_left import probe_what_is_left
 from hapex.runtime.rig import Rig
 
 
@@ -96,9 +100,12 @@ def next_direction(
     current: int | None,
     exhausted: dict[int, int],
     cache: RefusalCache | None = None,
+    through: ThroughCache | None = None,
+    suspect: Collection[Index] = (),
 ) -> int | None:
     """The direction to explore with next: nearest to ``current`` first, the first with a
-    possible probe now; None when none has one."""
+    possible probe now; None when none has one. With ``through`` (its cache), the first with
+    a through probe (:mod:`hapex.core.probe_through`) instead."""
     version = cells.grid.cell_count - cells.unknown_count
     ref = passes[current if current is not None else 0].table.axis
     order = sorted(
@@ -113,100 +120,24 @@ def next_direction(
         targets = [i for i in unknown if p.reach.is_in_reach(i)]
         if not targets:
             continue
-        hits = probeable_cells(
-            [p.table], rig.scene, grid, free, targets, rule or ProbeRule(0.0, 0.0), True, cache
-        )
+        if through is not None:
+            hits: dict[Index, object] = dict(
+                probeable_through(
+                    [p.table], rig.scene, grid, free, openable(grid, unknown, free, suspect),
+                    targets,
+                    rule or ProbeRule(0.0, 0.0), True, through, keys=[k],
+                )
+            )  # fmt: skip
+        else:
+            hits = dict(
+                probeable_cells(
+                    [p.table], rig.scene, grid, free, targets, rule or ProbeRule(0.0, 0.0), True,
+                    cache,
+                )
+            )  # fmt: skip
         if hits:
             return k
     return None
-
-
-async def _probe_what_is_left(
-    explorer: Explorer,
-    rig: Rig,
-    grid: GridSpec,
-    p: Pass,
-    cells: ExplorationMap,
-    rule: ProbeRule | None,
-    cache: RefusalCache,
-    rounds: int = 3,
-    turn: Callable[[Index], Awaitable[bool]] | None = None,
-) -> None:
-    """After the planner at this direction has nothing left: every probe still possible at
-    this direction, from the launch cell that makes it possible (the planner picks one launch
-    per cell; another may be the one that works), nearest first. A launch no path at this
-    direction leads to is reached by re-entering the grid, or else by ``turn`` (a turn of the
-    tool inside the grid)."""
-    for _ in range(rounds):
-        free = frozenset(cells.cells(CellState.FREE))
-        targets = [i for i in grid.indices() if cells.is_unknown(i) and p.reach.is_in_reach(i)]
-        pending = await off_loop(
-            rig.clock,
-            probeable_cells,
-            [p.table],
-            rig.scene,
-            grid,
-            free,
-            targets,
-            rule or ProbeRule(0.0, 0.0),
-            cache=cache,
-        )
-        inside = {t: launch for t, (_k, launch) in pending.items() if launch is not None}
-        if not inside:
-            return
-        progress = False
-        for t, launch in sorted(inside.items(), key=lambda tl: _manhattan(explorer, tl[1])):
-            if not cells.is_unknown(t):
-                continue
-            if is_above(grid, launch):
-                if await explorer.probe_from_above(t):
-                    progress = progress or not cells.is_unknown(t)
-                continue
-            cur = explorer.current
-            # No way to the launch at this direction from here: in again through a cell of the
-            # near face that has one.
-            stuck = cur is None or explorer.passable_path(cur, launch) is None
-            if (
-                stuck
-                and not await _reenter_towards(explorer, launch)
-                and (turn is None or not await turn(launch))
-            ):
-                continue
-            if await explorer.probe_planned(t, launch):
-                progress = progress or not cells.is_unknown(t)
-        if not progress:
-            return
-
-
-async def _reenter_towards(explorer: Explorer, launch: Index) -> bool:
-    """Leave the grid and enter it again at the nearest-layer cell with the shortest path of
-    cells passable at this direction to ``launch``; False if there is none or it fails."""
-    entries: list[tuple[int, Index]] = []
-    for e in explorer.passable():
-        if e[2] == 0:
-            path = explorer.passable_path(e, launch)
-            if path is not None:
-                entries.append((len(path), e))
-    if not entries:
-        return False
-    if explorer.current is not None and not await explorer.leave_grid():
-        return False
-    for via in (False, True) if explorer.turn_via else (False,):
-        # Direct turns at every entry first; turns through another direction's pose only
-        # where none has one.
-        explorer.turn_via_now = via
-        try:
-            for _n, e in sorted(entries):
-                if await explorer.enter_free(e):
-                    return True
-        finally:
-            explorer.turn_via_now = False
-    return False
-
-
-def _manhattan(explorer: Explorer, cell: Index) -> int:
-    cur = explorer.current
-    return 0 if cur is None else sum(abs(a - b) for a, b in zip(cur, cell, strict=True))
 
 
 async def explore_passes(
@@ -269,14 +200,39 @@ async def explore_passes(
 
         return turn
 
+    # The through probes (the stick let through unknown cells) come only once no direction
+    # has an ordinary probe left, one group at a time: what each teaches may open ordinary
+    # probes again.
+    through_cache: ThroughCache = {}
+    through_exhausted: dict[int, int] = {}
+    suspect: set[Index] = set()
     for _group in range(max_groups):
         # Up to seconds of planning with the arm at rest: off the loop on the real clock.
         k = await off_loop(
             rig.clock, next_direction, rig, grid, passes, cells, rule, current, exhausted, cache
         )
+        through = False
+        if k is None and rig.profile.grid.through_probes:
+            through = True
+            k = await off_loop(
+                rig.clock, next_direction, rig, grid, passes, cells, rule, current,
+                through_exhausted, cache, through_cache, frozenset(suspect),
+            )  # fmt: skip
         if k is None:
             break
         inside = explorer is not None and explorer.current is not None
+        if through and k == current and inside and explorer is not None:
+            # The through probes of the direction the tool holds, the tip still in the grid:
+            # no leaving and turning, by the same explorer.
+            before = cells.unknown_count
+            explorer.status.phase += ", through probes"
+            await probe_what_is_left(
+                explorer, rig, grid, passes[k], cells, rule, cache,
+                turn=turn_towards(explorer, k), through=(k, through_cache, suspect),
+            )  # fmt: skip
+            if cells.unknown_count == before:
+                through_exhausted[k] = cells.grid.cell_count - cells.unknown_count
+            continue
         if inside and explorer is not None and not await explorer.leave_grid():
             assert current is not None
             out, via = await leave_turning(explorer, tables, current, orient, make_explorer)
@@ -294,10 +250,18 @@ async def explore_passes(
         explorer.status.phase = f"direction {k + 1} of {len(passes)}"
         on_explorer(explorer)
         try:
-            results.append(await explorer.run())
-            await _probe_what_is_left(
-                explorer, rig, grid, p, cells, rule, cache, turn=turn_towards(explorer, k)
-            )
+            if through:
+                explorer.status.phase += ", through probes"
+                await probe_what_is_left(
+                    explorer, rig, grid, p, cells, rule, cache, turn=turn_towards(explorer, k),
+                    through=(k, through_cache, suspect),
+                )  # fmt: skip
+                results.append(explorer.result)
+            else:
+                results.append(await explorer.run())
+                await probe_what_is_left(
+                    explorer, rig, grid, p, cells, rule, cache, turn=turn_towards(explorer, k)
+                )
             explorer._notify("pass done")
         except BaseException:
             if not any(r is explorer.result for r in results):
@@ -305,7 +269,9 @@ async def explore_passes(
             raise
         current = k
         if cells.unknown_count == before:
-            exhausted[k] = cells.grid.cell_count - cells.unknown_count
+            (through_exhausted if through else exhausted)[k] = (
+                cells.grid.cell_count - cells.unknown_count
+            )
     if explorer is None:
         # Nothing could be probed at all: still give every cell its state.
         explorer = group_explorer(passes[0].reach, frozenset())

@@ -97,11 +97,15 @@ class Explorer(AboveMixin):
         :meth:`passable` cells (``start`` itself may be any free cell); None if there is none."""
         return passable_path(self.grid, self.passable(), start, goal)
 
-    async def probe_planned(self, target: Index, launch: Index) -> bool:
+    async def probe_planned(
+        self, target: Index, launch: Index, through: frozenset[Index] = frozenset()
+    ) -> bool:
         """Probe ``target`` from the free cell ``launch`` (a probe found possible at this
         direction, e.g. by :func:`hapex.core.probe_options.probeable_cells`), travelling there
         through known-free cells first. False when the tip is outside the grid or has no free
-        path to ``launch``; refusals on the way defer the target as any probe's do."""
+        path to ``launch``; refusals on the way defer the target as any probe's do.
+        ``through``: the unknown cells the stick may cross (a through probe,
+        :meth:`_probe_through`; False also when it ended on a contact)."""
         if self.current is None or not self.map.is_unknown(target):
             return False
         path = self.passable_path(self.current, launch)
@@ -118,6 +122,8 @@ class Explorer(AboveMixin):
         try:
             if not await self._transit_to(step):
                 return False
+            if through:
+                return await self._probe_through(target, self.center(launch), through)
             await self._probe(target, self.center(launch), launch)
         finally:
             self.rig.pacer.zero(self.rig.clock.now_s())

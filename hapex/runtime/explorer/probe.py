@@ -12,6 +12,7 @@ from hapex.core.approach import check_line
 from hapex.core.boundary import Boundary
 from hapex.core.grid import CellState, Index
 from hapex.core.planners.base import Planner
+from hapex.core.probe_through import AMBIGUOUS
 from hapex.runtime.explorer.retract import RetractMixin
 from hapex.runtime.motion import Extension, MoveKind
 from hapex.runtime.retare import retare_if_turned
@@ -159,3 +160,62 @@ class ProbeMixin(RetractMixin):
             here, f"probe stopped: {ev.reason.value if ev else '?'} {ev.detail if ev else ''}"
         )
         await self._retract(last_launch, leaving)
+
+    async def _probe_through(
+        self, target: Index, launch_m: np.ndarray, through: frozenset[Index]
+    ) -> bool:
+        """Probe ``target`` from the free point ``launch_m`` with the stick (only) let through
+        the unknown cells ``through`` (:mod:`hapex.core.probe_through`): all of the move at
+        probe speed (the stick may meet something from its first millimetre), no blending,
+        the target free when the tip reaches its centre, a contact recorded and placed
+        nowhere; either way the tip ends back at the launch. False when the probe ended on
+        such a contact (ambiguous)."""
+        self.status.phase = "probe"
+        self.status.target = target
+        refused = self._rule_refusal(target, launch_m)
+        if refused is not None:
+            self._defer(target, refused)
+            return True
+        opened = frozenset({target}) | through
+        chk = await self._settled_precheck(self.center(target), opened)
+        if not chk.ok:
+            self._defer(target, chk.detail)
+            return True
+        await retare_if_turned(self.rig)  # at rest, the stick in known-free space
+        # The stick may meet something in any opened cell: it enters their bounding box no
+        # faster than the speed whose stop fits the overtravel budget, as a probe enters its
+        # target.
+        boxes = np.array([self.grid.cell_bounds_m(c) for c in opened], dtype=float)
+        lo, hi = boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)
+        out = await self._line(
+            self.center(target),
+            self.probe_speed_mps,
+            MoveKind.PROBE,
+            opened,
+            boundary=Boundary((lo[0], lo[1], lo[2]), (hi[0], hi[1], hi[2]), self.probe_speed_mps),
+        )
+        self.status.probes += 1
+        self.result.through_probes += 1
+        if out.reached:
+            self.classify(target, CellState.FREE)
+            self.result.moves += 1
+            self._notify(f"through probe of {target} (across {sorted(through)}): free")
+            # Back to the launch at once: the stick still lies across cells not known free,
+            # which no other move may start in.
+            await self._retract(launch_m, opened)
+            return True
+        ev = out.stop
+        if out.contact is not None:
+            self._record_contact(out, None)
+            self.result.through_contacts += 1
+            self._defer(target, AMBIGUOUS)
+            crossed = ", ".join(str(c) for c in sorted(through))
+            self._notify(f"contact on the through probe of {target} (across {crossed}): not placed")
+            await self._retract(launch_m, opened)
+            return False
+        self._check_abort(out)
+        self._defer(
+            target, f"probe stopped: {ev.reason.value if ev else '?'} {ev.detail if ev else ''}"
+        )
+        await self._retract(launch_m, opened)
+        return True

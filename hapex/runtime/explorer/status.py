@@ -40,6 +40,10 @@ class ExploreResult:
     transit_cells: int = 0
     contacts: int = 0
     contacts_outside_target: int = 0
+    # Probes whose stick crossed unknown cells (hapex.core.probe_through), and the contacts
+    # they ended on (placed nowhere: ambiguous).
+    through_probes: int = 0
+    through_contacts: int = 0
     max_overtravel_m: float = 0.0
     contact_records: list[ContactFigures] = field(default_factory=list)
     deferred_retries: int = 0

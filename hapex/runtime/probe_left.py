@@ -1,0 +1,145 @@
+"""What is left at one direction once its planner has nothing more: every probe still possible
+there, from the launch that makes it possible, re-entering the grid or turning the tool inside
+it to reach that launch; or, once nothing else is left anywhere, the through probes
+(:mod:`hapex.core.probe_through`). Used by :func:`hapex.runtime.passes.explore_passes`."""
+
+from __future__ import annotations
+
+from collections.abc import Awaitable, Callable
+from typing import TYPE_CHECKING
+
+from hapex.core.grid import CellState, GridSpec, Index
+from hapex.core.map import ExplorationMap
+from hapex.core.probe_options import ProbeRule, RefusalCache, is_above, probeable_cells
+from hapex.core.probe_through import ThroughCache, forget, openable, probeable_through
+from hapex.runtime.explorer import Explorer
+from hapex.runtime.offload import off_loop
+from hapex.runtime.rig import Rig
+
+if TYPE_CHECKING:
+    from hapex.runtime.passes import Pass
+
+
+async def probe_what_is_left(
+    explorer: Explorer,
+    rig: Rig,
+    grid: GridSpec,
+    p: Pass,
+    cells: ExplorationMap,
+    rule: ProbeRule | None,
+    cache: RefusalCache,
+    rounds: int = 3,
+    turn: Callable[[Index], Awaitable[bool]] | None = None,
+    through: tuple[int, ThroughCache, set[Index]] | None = None,
+) -> None:
+    """After the planner at this direction has nothing left: every probe still possible at
+    this direction, from the launch cell that makes it possible (the planner picks one launch
+    per cell; another may be the one that works), nearest first. A launch no path at this
+    direction leads to is reached by re-entering the grid, or else by ``turn`` (a turn of the
+    tool inside the grid). ``through`` (this direction's key, the cache, the suspect cells):
+    the through probes instead (:mod:`hapex.core.probe_through`); a line that ends on a
+    contact is never asked again, and the cells it crossed are never crossed again (what it
+    met is in one of them or in its target, which may well be free: behind a box, the cell
+    whose probe crosses the box)."""
+    for _ in range(rounds):
+        free = frozenset(cells.cells(CellState.FREE))
+        targets = [i for i in grid.indices() if cells.is_unknown(i) and p.reach.is_in_reach(i)]
+        crossing: dict[Index, frozenset[Index]] = {}
+        if through is not None:
+            found = await off_loop(
+                rig.clock,
+                probeable_through,
+                [p.table],
+                rig.scene,
+                grid,
+                free,
+                openable(
+                    grid, [i for i in grid.indices() if cells.is_unknown(i)], free, through[2]
+                ),
+                targets,
+                rule or ProbeRule(0.0, 0.0),
+                cache=through[1],
+                keys=[through[0]],
+            )
+            inside = {t: launch for t, (_k, launch, _c) in found.items()}
+            crossing = {t: c for t, (_k, _l, c) in found.items()}
+        else:
+            pending = await off_loop(
+                rig.clock,
+                probeable_cells,
+                [p.table],
+                rig.scene,
+                grid,
+                free,
+                targets,
+                rule or ProbeRule(0.0, 0.0),
+                cache=cache,
+            )
+            inside = {t: launch for t, (_k, launch) in pending.items() if launch is not None}
+        if not inside:
+            return
+        progress = False
+        for t, launch in sorted(inside.items(), key=lambda tl: _manhattan(explorer, tl[1])):
+            if not cells.is_unknown(t):
+                continue
+            if is_above(grid, launch):
+                if await explorer.probe_from_above(t):
+                    progress = progress or not cells.is_unknown(t)
+                continue
+            cur = explorer.current
+            # No way to the launch at this direction from here: in again through a cell of the
+            # near face that has one.
+            stuck = cur is None or explorer.passable_path(cur, launch) is None
+            if (
+                stuck
+                and not await _reenter_towards(explorer, launch)
+                and (turn is None or not await turn(launch))
+            ):
+                continue
+            if t in crossing:
+                if through is not None and crossing[t] & through[2]:
+                    continue  # crossed by a probe that met something since this round began
+                if not all(cells.is_unknown(c) for c in crossing[t]):
+                    continue  # the map learned one of them meanwhile: asked again next round
+                touched = explorer.result.through_contacts
+                await explorer.probe_planned(t, launch, crossing[t])
+                if through is not None and explorer.result.through_contacts > touched:
+                    forget(through[1], through[0], t, launch)
+                    through[2].update(crossing[t])
+                progress = progress or not cells.is_unknown(t)
+                continue
+            if await explorer.probe_planned(t, launch):
+                progress = progress or not cells.is_unknown(t)
+        if not progress:
+            return
+
+
+async def _reenter_towards(explorer: Explorer, launch: Index) -> bool:
+    """Leave the grid and enter it again at the nearest-layer cell with the shortest path of
+    cells passable at this direction to ``launch``; False if there is none or it fails."""
+    entries: list[tuple[int, Index]] = []
+    for e in explorer.passable():
+        if e[2] == 0:
+            path = explorer.passable_path(e, launch)
+            if path is not None:
+                entries.append((len(path), e))
+    if not entries:
+        return False
+    if explorer.current is not None and not await explorer.leave_grid():
+        return False
+    for via in (False, True) if explorer.turn_via else (False,):
+        # Direct turns at every entry first; turns through another direction's pose only
+        # where none has one.
+        explorer.turn_via_now = via
+        try:
+            for _n, e in sorted(entries):
+                if await explorer.enter_free(e):
+                    return True
+        finally:
+            explorer.turn_via_now = False
+    return False
+
+
+def _manhattan(explorer: Explorer, cell: Index) -> int:
+    cur = explorer.current
+    return 0 if cur is None else sum(abs(a - b) for a, b in zip(cur, cell, strict=True))
