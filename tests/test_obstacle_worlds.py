@@ -13,6 +13,7 @@ other kinds (overhang, pillars) are measured with the same functions for BENCHMA
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Any
 
 import pytest
 from simrig import model, profile
@@ -231,5 +232,37 @@ def test_a_tip_behind_a_wall_rises_over_an_edge_when_straight_up_is_refused() ->
     cells, at, path = explore_by_direction(world, g, dirs, world_rule())
     assert cells.state((0, 1, 3)) is CellState.FREE
     assert at[(0, 1, 3)] == (0.0, 45.0)
+    _assert_complete(world, g, dirs, cells, world_rule())
+    assert arm_world_contacts(model(), path, world, every=5) == []
+
+
+def test_a_settle_leaves_the_cell_the_stick_rests_in(monkeypatch: pytest.MonkeyPatch) -> None:
+    """An overhang over w 1-2, d 1-2 from row 1 to the top of a 4x3x4 grid from 0.658 m
+    (tests/obstacle_family.py ``--set new``, overhang seed 3: drawn, not tuned on). Probed
+    from above at 50 down / 30 left, (1, 2, 3) behind the box is free; the probe ends 0.6 mm
+    short of the cell's centre, the stick 0.6 mm into the box's cell (1, 2, 2) (its margin
+    there is below the end tolerance). Every line from there was refused at its first step,
+    the fine settle on the planned point too: the tip could not leave, and (3, 1, 2),
+    (3, 1, 3) were left blocked. The settle now leaves the cells the stick rests in, as a
+    retract does; then the lines pass and the cells are classified."""
+    from hapex.runtime.explorer.bookkeeping import ExplorerCore
+
+    g = GridSpec.placed((4, 3, 4), 0.06, 0.658, -0.062, 0.049)
+    world = World("overhang seed 3", (_box(g, [(1, 1, 1), (2, 2, 2)], below_floor=False),))
+    stopped: list[str] = []
+    settled = ExplorerCore._settled_precheck
+
+    async def watched(self: ExplorerCore, p_to: Any, open_cells: frozenset[Index]) -> Any:
+        chk = await settled(self, p_to, open_cells)
+        if "settle on the planned start stopped" in chk.detail:
+            stopped.append(chk.detail)
+        return chk
+
+    monkeypatch.setattr(ExplorerCore, "_settled_precheck", watched)
+    dirs = [d for d in profile_directions() if direction_pass_or_none(g, d) is not None]
+    cells, _at, path = explore_by_direction(world, g, dirs, world_rule())
+    assert stopped == []
+    assert cells.state((3, 1, 2)) is CellState.FREE
+    assert cells.state((3, 1, 3)) is CellState.FREE
     _assert_complete(world, g, dirs, cells, world_rule())
     assert arm_world_contacts(model(), path, world, every=5) == []

@@ -216,6 +216,23 @@ class ExplorerCore:
             lat_pk, ax_pk = mon.peaks_n[-1]
             recs[-1] = replace(recs[-1], peak_lateral_n=lat_pk, peak_axial_n=ax_pk)
 
+    def _stick_cells_now(self, margin_m: float = 0.0) -> frozenset[Index]:
+        """The cells not known free the stick overlaps (or comes within ``margin_m`` of) where
+        the arm rests now: after a contact, the stop's overtravel (millimetres) may have carried
+        the stick into a cell next to the one it was opened for (or its body against a
+        neighbour it grazed); the retract backs it out of those too, along the line it came in
+        on."""
+        if self.rig.scene is None:
+            return frozenset()
+        caps = self.rig.model.collision_capsules(self.rig.executor.measured_q())
+        stick = [
+            replace(c, radius_m=c.radius_m + margin_m) if margin_m > 0.0 else c
+            for c in caps
+            if getattr(c.part, "value", "") == "stick"
+        ]
+        report = self.rig.scene.check_open(stick, ())
+        return frozenset(h.obstacle for h in report.hits if not isinstance(h.obstacle, str))
+
     # -- lines ------------------------------------------------------------------------------
     async def _line(
         self, target_m: np.ndarray, speed: float, kind: MoveKind, open_cells=frozenset(), **kw
@@ -270,7 +287,13 @@ class ExplorerCore:
             model.fk_tip(planned_start(model, self.grid, self.rig.executor.measured_q()))[:3, 3]
         )
         self.status.phase = "settle"
-        out = await self._line(point, self.probe_speed_mps, MoveKind.JOG)
+        # The stick may already reach into a cell not known free where the arm rests (a
+        # probe that ended within its tolerance of a point whose stick margin is below it:
+        # overhang seed 3, the stick 0.6 mm into the box's cell behind the top-row cell it
+        # was probed into from above); the settle, a millimetre or two towards the point
+        # where it is clear as planned, leaves those cells as a retract does, else its first
+        # step was refused and every line from there with it (the tip could not leave).
+        out = await self._line(point, self.probe_speed_mps, MoveKind.JOG, self._stick_cells_now())
         self._check_abort(out)
         self.result.settles += 1
         if not out.reached:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from hapex.core.control import StopReason
@@ -130,20 +128,3 @@ class RetractMixin(ExplorerCore):
                 self._reset_latch()
                 return True
         return False
-
-    def _stick_cells_now(self, margin_m: float = 0.0) -> frozenset[Index]:
-        """The cells not known free the stick overlaps (or comes within ``margin_m`` of) where
-        the arm rests now: after a contact, the stop's overtravel (millimetres) may have carried
-        the stick into a cell next to the one it was opened for (or its body against a
-        neighbour it grazed); the retract backs it out of those too, along the line it came in
-        on."""
-        if self.rig.scene is None:
-            return frozenset()
-        caps = self.rig.model.collision_capsules(self.rig.executor.measured_q())
-        stick = [
-            replace(c, radius_m=c.radius_m + margin_m) if margin_m > 0.0 else c
-            for c in caps
-            if getattr(c.part, "value", "") == "stick"
-        ]
-        report = self.rig.scene.check_open(stick, ())
-        return frozenset(h.obstacle for h in report.hits if not isinstance(h.obstacle, str))
