@@ -150,6 +150,36 @@ def test_entry_cell_without_a_collision_free_front_pose_is_blocked_with_a_reason
     assert any("(0, 0, 0)" in r and "front" in r for r in run.result.refusals)
 
 
+def _free_grid_explorer(at: Index) -> tuple[GridSpec, Rig, Explorer]:
+    """An explorer on the empty 4x4x2 grid, every cell known free, the tip taken to be in
+    ``at`` (the rig not started: its moves are stubbed by :func:`_stub_moves`)."""
+    g = grid((4, 4, 2))
+    rig, _clock = make_rig(EMPTY, g)
+    ex = Explorer(rig, g, make_planner("sweep", g, 0), reach_of(g))
+    for i in g.indices():
+        ex.map.classify(i, CellState.FREE)
+    ex.current = at
+    return g, rig, ex
+
+
+@dataclass
+class _Reached:
+    reached: bool = True
+    ok: bool = True
+    stop: None = None
+
+
+def _stub_moves(monkeypatch: pytest.MonkeyPatch, ex: Explorer) -> None:
+    """Every line move reaches and every check before one passes."""
+
+    async def line(*_a: Any, **_kw: Any) -> _Reached:
+        return _Reached()
+
+    monkeypatch.setattr(ex, "_line", line)
+    monkeypatch.setattr(ex, "_precheck", lambda *_a: _Reached())
+    monkeypatch.setattr(ex, "_check_abort", lambda *_a: None)
+
+
 def test_leaving_after_an_exit_refused_part_way_plans_from_where_the_tip_stopped(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
@@ -158,12 +188,7 @@ def test_leaving_after_an_exit_refused_part_way_plans_from_where_the_tip_stopped
     then, not at the cell the search began from (a path from there would have its stopped
     segment retract to a corner the tip never was at: seen on the 10x10x6 benchmark world,
     'retract did not get back', BENCHMARKS 3a seventh session)."""
-    g = grid((4, 4, 2))
-    rig, _clock = make_rig(EMPTY, g)
-    ex = Explorer(rig, g, make_planner("sweep", g, 0), reach_of(g))
-    for i in g.indices():
-        ex.map.classify(i, CellState.FREE)
-    ex.current = (0, 0, 1)
+    _g, _rig, ex = _free_grid_explorer((0, 0, 1))
     starts: list[Index] = []
 
     async def transit_to(step: Step) -> bool:
@@ -174,22 +199,65 @@ def test_leaving_after_an_exit_refused_part_way_plans_from_where_the_tip_stopped
         ex.current = step.target
         return True
 
-    @dataclass
-    class Reached:
-        reached: bool = True
-        ok: bool = True
-        stop: None = None
-
-    async def line(*_a: Any, **_kw: Any) -> Reached:
-        return Reached()
-
     monkeypatch.setattr(ex, "_transit_to", transit_to)
-    monkeypatch.setattr(ex, "_line", line)
-    monkeypatch.setattr(ex, "_precheck", lambda *_a: Reached())
-    monkeypatch.setattr(ex, "_check_abort", lambda *_a: None)
+    monkeypatch.setattr(ex, "transit_refused_again", lambda _step: None)
+    _stub_moves(monkeypatch, ex)
     assert asyncio.run(ex.leave_grid())
     assert len(starts) == 2
     assert starts[0] == (0, 0, 1) and starts[1] != (0, 0, 1)
+    assert ex.current is None
+
+
+def test_an_exit_refused_at_a_corner_before_is_not_flown_to_again(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The exits through the near face are tried in turn, and the tip is taken out again and
+    again. An exit whose transit was refused at a corner (the segment on from there, checked
+    with the arm at rest there) is, with the map unchanged, not flown to that corner again:
+    its transit is walked through before the arm moves (the same corners and farthest-corner
+    lines) and deferred when it meets that segment (the 10x10x6 benchmark world's direction
+    group 4 went back and forth between (9, 0..2, 4) for each of its ~100 exits, every one
+    refused near the same singularity, round after round: BENCHMARKS 3a eighth session)."""
+    import hapex.runtime.explorer.transit as transit
+
+    g, rig, ex = _free_grid_explorer((0, 0, 1))
+    way_out = (3, 3, 0)
+    flown: list[Index] = []
+
+    @dataclass
+    class Check:
+        ok: bool
+        q_end: Any = None
+        detail: str = ""
+
+    def check(_m: Any, _s: Any, q: Any, p_to: Any, *_a: Any, **_kw: Any) -> Check:
+        into = g.index_of(tuple(float(v) for v in p_to))
+        refused = into is not None and into[2] == 0 and into != way_out
+        return Check(not refused, None if refused else q, "near a singularity" if refused else "")
+
+    async def transit_to(step: Step) -> bool:
+        """As the transit: the tip flown to the last corner, the segment on refused there."""
+        flown.append(step.target)
+        if step.target == way_out:
+            ex.current = way_out
+            return True
+        last = step.segments[-1]
+        ex.current = last[0]
+        ex.refused_segments[last] = ex._change_count
+        return False
+
+    monkeypatch.setattr(transit, "check_line", check)
+    monkeypatch.setattr(rig.executor, "measured_q", lambda: ex.reach.q_of(ex.current))
+    monkeypatch.setattr(ex, "_transit_to", transit_to)
+    _stub_moves(monkeypatch, ex)
+    assert asyncio.run(ex.leave_grid())
+    assert flown[-1] == way_out and len(flown) > 1  # the first time, each is flown to
+    flown.clear()
+    ex.current = (0, 0, 1)
+    assert asyncio.run(ex.leave_grid())
+    assert flown == [way_out]
+    again = [c for c, (why, _n) in ex.deferred.items() if "as before, the map unchanged" in why]
+    assert len(again) == 15 and way_out not in again
     assert ex.current is None
 
 

@@ -87,6 +87,9 @@ class ExplorerCore:
         self._latch_seen = len(rig.latch.history)
         # Tip positions of the stick touches during transits (hapex.runtime.transit_touch).
         self.transit_touches: list[tuple[float, ...]] = []
+        # Transit segments (corner, next corner) refused before the arm moved on them, with
+        # the map change count then (TransitMixin.transit_refused_again).
+        self.refused_segments: dict[tuple[Index, Index], int] = {}
 
     # -- map and scene ---------------------------------------------------------------------
     def classify(self, index: Index, state: CellState, reason: Reason | None = None) -> None:

@@ -234,8 +234,14 @@ class EntryMixin(ProbeMixin, TransitMixin):
                 assert start is not None
                 _dist, parent = free_bfs(self.map, start)
             path = path_to(parent, cell)
-            if len(path) > 1 and not await self._transit_to(Step(target=cell, path=path)):
-                continue
+            if len(path) > 1:
+                step = Step(target=cell, path=path)
+                refused = self.transit_refused_again(step)
+                if refused is not None:
+                    self._defer(cell, refused)
+                    continue
+                if not await self._transit_to(step):
+                    continue
             self.current = cell
             front = self.front_point(cell)
             chk = self._precheck(front, frozenset())

@@ -3,6 +3,7 @@ straight segments, at transit speed."""
 
 from __future__ import annotations
 
+from hapex.core.approach import check_line, planned_start
 from hapex.core.control import StopReason
 from hapex.core.planners.base import Step
 from hapex.core.transit_shortcut import farthest_corner
@@ -46,6 +47,7 @@ class TransitMixin(RetractMixin):
             target = self.center(b)
             chk = await self._settled_precheck(target, frozenset()) if k == 1 else None
             if chk is not None and not chk.ok:
+                self.refused_segments[(a, b)] = self._change_count
                 self._defer(step.target, f"transit {a}->{b} refused: {chk.detail}")
                 return False
             # What the stick grazes where the segment starts: the retract back there follows
@@ -78,3 +80,38 @@ class TransitMixin(RetractMixin):
                 return False
             self.current = b
         return True
+
+    def transit_refused_again(self, step: Step) -> str | None:
+        """Why :meth:`_transit_to` would stop ``step``'s transit at a corner whose segment on
+        was already refused from there with the map as it is now, walked through before the
+        arm moves; None when it would not (or the segment was not refused before). The walk:
+        the same corners and farthest-corner lines the transit asks, each checked as planned
+        (from the lattice point where the arm rests, then from each line's end
+        configuration). A refusal of the walk counts only where the transit itself was
+        refused on that very segment before (its own checks, from where the arm rested there),
+        so a walk more pessimistic than the arm (its configurations at the corners are the
+        checks', not the arm's) loses nothing. So a way out of the grid is not flown to a
+        corner to be refused there again (the benchmark world's direction group 4: the tip went
+        back and forth between (9, 0..2, 4) for each of the near face's ~100 exits, every one
+        refused near the same singularity, about a second each, round after round)."""
+        if not step.is_transit or not step.segments:
+            return None
+        corners = [step.segments[0][0], *(b for _a, b in step.segments)]
+        model, scene = self.rig.model, self.rig.scene
+        q = planned_start(model, self.grid, self.rig.executor.measured_q())
+        i = 0
+        while i < len(corners) - 1:
+            start = q
+
+            def line(j: int, start=start, i=i):  # type: ignore[no-untyped-def]
+                return check_line(model, scene, start, self.center(corners[i + j]), frozenset())
+
+            k = farthest_corner(len(corners) - 1 - i, lambda j: bool(line(j).ok))
+            chk = line(k)
+            if not chk.ok or chk.q_end is None:
+                a, b = corners[i], corners[i + k]
+                if self.refused_segments.get((a, b)) != self._change_count:
+                    return None
+                return f"transit {a}->{b} refused: {chk.detail} (as before, the map unchanged)"
+            q, i = chk.q_end, i + k
+        return None
