@@ -261,6 +261,48 @@ def test_an_exit_refused_at_a_corner_before_is_not_flown_to_again(
     assert ex.current is None
 
 
+def test_a_turn_inside_the_grid_stopped_part_way_backs_out_the_way_it_came(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A turn of the tool inside the grid (hapex.runtime.inside_turn) that the control loop's
+    step ahead stops part-way backs out through the poses of the path it came by, to where it
+    began (RetractMixin._joint_back). A straight joint move back from where it stopped was
+    stopped at once as well (tests/obstacle_family.py, seen overhang 4x3x4 shelf d2-3, with
+    a walk-through of the exits that was later made less pessimistic), and the tip was left
+    part-way through the turn, outside the cell the run took it to be in."""
+    import hapex.runtime.inside_turn as inside_turn
+    from hapex.core.probe_options import DirectionTable
+    from hapex.runtime.motion import MoveOutcome
+
+    _g, rig, ex = _free_grid_explorer((1, 1, 1))
+    q_now = np.asarray(ex.reach.q_of((1, 1, 1)), float)
+    moves: list[np.ndarray] = []
+    backs: list[np.ndarray] = []
+    tip = np.zeros(3)
+
+    async def joint_move(q_to: np.ndarray) -> MoveOutcome:
+        moves.append(np.asarray(q_to))
+        return MoveOutcome(MoveKind.TRANSIT, False, tip, tip, tip)  # stopped, no contact
+
+    async def joint_back(_out: MoveOutcome, q_start: np.ndarray) -> None:
+        backs.append(np.asarray(q_start))
+
+    @dataclass
+    class Passed:
+        ok: bool = True
+        detail: str = ""
+
+    monkeypatch.setattr(inside_turn, "check_joint_path", lambda *_a, **_kw: Passed())
+    monkeypatch.setattr(rig.executor, "measured_q", lambda: q_now)
+    monkeypatch.setattr(ex, "_joint_move", joint_move)
+    monkeypatch.setattr(ex, "_joint_back", joint_back)
+    _stub_moves(monkeypatch, ex)
+    to = DirectionTable(rig.model, ex.reach)
+    assert not asyncio.run(inside_turn._turn(ex, to, (1, 1, 1)))
+    assert len(moves) == 1  # the turn only: no straight joint move back
+    assert len(backs) == 1 and np.array_equal(backs[0], q_now)
+
+
 # -- transits through known-free cells only --------------------------------------------------
 
 

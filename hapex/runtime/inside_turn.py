@@ -103,7 +103,9 @@ async def _turn(ex: Explorer, to: DirectionTable, cell: Index) -> bool:
         return True
     why = f"{out.stop.reason.value} {out.stop.detail}" if out.stop else ""
     ex.result.refusals.append(f"turn inside the grid at {cell} stopped: {why}")
-    if check_joint_path(rig.model, rig.scene, rig.executor.measured_q(), q_now).ok:
-        ex._reset_latch()
-        ex._check_abort(await ex._joint_move(q_now))
+    if out.contact is None:
+        # Back the way it came (a straight joint move back from where the step ahead stopped
+        # it was stopped at once as well, and the tip was left part-way through the turn, out
+        # of the cell the run took it to be in: seen overhang 4x3x4, shelf d2-3).
+        await ex._joint_back(out, q_now)
     return False
