@@ -10,15 +10,10 @@ from pathlib import Path
 from hapex.core.grid import CellState
 from hapex.core.map import ExplorationMap
 from hapex.errors import ConfigError
+from hapex.ui.palette import STATE_RGB
 
-#: Colours of the PLY export, per state (RGB).
-STATE_COLOURS: dict[CellState, tuple[int, int, int]] = {
-    CellState.FREE: (60, 180, 75),
-    CellState.OCCUPIED: (230, 25, 75),
-    CellState.OUT_OF_REACH: (128, 128, 128),
-    CellState.BLOCKED: (245, 130, 48),
-    CellState.UNKNOWN: (0, 0, 0),
-}
+#: Colours of the PLY export, per state (RGB): the palette the recording and the map picture use.
+STATE_COLOURS: dict[CellState, tuple[int, int, int]] = STATE_RGB
 STATE_CODES: dict[CellState, int] = {s: i for i, s in enumerate(CellState)}
 
 

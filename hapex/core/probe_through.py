@@ -42,8 +42,8 @@ AMBIGUOUS = "contact on a probe whose stick crossed cells not known yet: not pla
 #: check met; a stick crosses at most a handful of cells).
 MAX_ROUNDS = 8
 
-# Lines already decided: (direction, target, launch) -> the through cells, or None (refused,
-# or ambiguous after a contact: never asked again).
+# Lines already decided: (direction, target, launch) -> the through cells found, or None once a
+# probe of that line ended on a contact (ambiguous: never asked again, :func:`forget`).
 ThroughCache = dict[tuple[int, Index, Index], frozenset[Index] | None]
 
 
@@ -122,9 +122,11 @@ def find_probe_through(
         q_n = reach.q_of(n)
         assert q_n is not None
         cells = through_cells(table, scene, q_n, center, target, unknown)
-        if cache is not None:
-            cache[ck] = cells
         if cells is not None:
+            # Only a found set is kept: a refusal may not hold once more is known (a cell
+            # becomes openable when a neighbour is found free).
+            if cache is not None:
+                cache[ck] = cells
             return n, cells
     return None
 

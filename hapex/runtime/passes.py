@@ -221,18 +221,6 @@ async def explore_passes(
         if k is None:
             break
         inside = explorer is not None and explorer.current is not None
-        if through and k == current and inside and explorer is not None:
-            # The through probes of the direction the tool holds, the tip still in the grid:
-            # no leaving and turning, by the same explorer.
-            before = cells.unknown_count
-            explorer.status.phase += ", through probes"
-            await probe_what_is_left(
-                explorer, rig, grid, passes[k], cells, rule, cache,
-                turn=turn_towards(explorer, k), through=(k, through_cache, suspect),
-            )  # fmt: skip
-            if cells.unknown_count == before:
-                through_exhausted[k] = cells.grid.cell_count - cells.unknown_count
-            continue
         if inside and explorer is not None and not await explorer.leave_grid():
             assert current is not None
             out, via = await leave_turning(explorer, tables, current, orient, make_explorer)

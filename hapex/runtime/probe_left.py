@@ -45,6 +45,7 @@ async def probe_what_is_left(
         free = frozenset(cells.cells(CellState.FREE))
         targets = [i for i in grid.indices() if cells.is_unknown(i) and p.reach.is_in_reach(i)]
         crossing: dict[Index, frozenset[Index]] = {}
+        suspect: set[Index] = through[2] if through is not None else set()
         if through is not None:
             found = await off_loop(
                 rig.clock,
@@ -86,6 +87,13 @@ async def probe_what_is_left(
                 if await explorer.probe_from_above(t):
                     progress = progress or not cells.is_unknown(t)
                 continue
+            if t in crossing and (
+                crossing[t] & suspect or not all(cells.is_unknown(c) for c in crossing[t])
+            ):
+                # Crossed by a through probe that met something since this round began, or
+                # the map learned one of its cells meanwhile (asked again next round): no
+                # motion towards its launch.
+                continue
             cur = explorer.current
             # No way to the launch at this direction from here: in again through a cell of the
             # near face that has one.
@@ -97,15 +105,11 @@ async def probe_what_is_left(
             ):
                 continue
             if t in crossing:
-                if through is not None and crossing[t] & through[2]:
-                    continue  # crossed by a probe that met something since this round began
-                if not all(cells.is_unknown(c) for c in crossing[t]):
-                    continue  # the map learned one of them meanwhile: asked again next round
                 touched = explorer.result.through_contacts
                 await explorer.probe_planned(t, launch, crossing[t])
                 if through is not None and explorer.result.through_contacts > touched:
                     forget(through[1], through[0], t, launch)
-                    through[2].update(crossing[t])
+                    suspect.update(crossing[t])
                 progress = progress or not cells.is_unknown(t)
                 continue
             if await explorer.probe_planned(t, launch):
