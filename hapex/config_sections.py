@@ -83,6 +83,11 @@ class ContactConfig:
     # before the arm decelerates (the zero point waits up to one 10 ms firmware cycle).
     overtravel_budget_m: float = 0.005
     stop_delay_s: float = 0.012
+    # A retract that begins with the sensor over its range (a touch at transit speed can press
+    # past the OptoForce's capacity) may read "overload" until the tip has backed out by the
+    # travel since the contact was detected plus this margin (the stick's and the dome's
+    # compliance); an overload after that is a snag.
+    retract_overload_margin_m: float = 0.005
 
     def __post_init__(self) -> None:
         for key in (
@@ -91,6 +96,7 @@ class ContactConfig:
             "stale_after_s",
             "retract_limit_n",
             "overtravel_budget_m",
+            "retract_overload_margin_m",
         ):
             value = getattr(self, key)
             if not (math.isfinite(value) and value > 0.0):

@@ -15,6 +15,12 @@ Modes (:class:`MonitorMode`): ``CONTACT`` (probes, transits, jogs: the contact t
 magnitude exceeds the profile's retract limit, or the magnitude the retract began with plus a
 threshold, stops the arm: a snag on the way back), ``OFF`` (after a contact, until the next move).
 
+A retract that begins with the sensor over its range (a touch at transit speed, pressed past
+the capacity before the arm came to rest) reads "overload" while it unloads: that is tolerated
+until the tip has backed out by the travel since the contact was detected plus
+``retract_overload_margin_m``; the force there was at the threshold, so an overload beyond it
+is a snag. Without a tip position no overload is tolerated (the stop stays the safe answer).
+
 Per contact, from its first sample over threshold until the stick is free again (the
 compensated force back under half of both thresholds, or the next move armed for contact), the
 largest lateral and axial force are kept (:attr:`ContactMonitor.peaks_n`): two comparisons
@@ -103,6 +109,11 @@ class ContactMonitor:
         self.peaks_n: list[tuple[float, float]] = []
         self._peak_open = False
         self.over_threshold = False
+        self.overloaded = False  # the last valid sample flagged a force beyond the range
+        # A retract begun overloaded: (tip at its start, the travel over which an overload is
+        # the contact unloading); None otherwise.
+        self._unload: tuple[np.ndarray, float] | None = None
+        self.overload_unload_samples = 0
         # The retract limit (CEILING mode), set by :meth:`watch_retract`.
         self.ceiling_n = cfg.retract_limit_n
 
@@ -125,6 +136,26 @@ class ContactMonitor:
         now_n = float(np.linalg.norm(self.last_force_n))
         self.ceiling_n = max(self.cfg.retract_limit_n, now_n + self.cfg.lateral_threshold_n)
         self.mode = MonitorMode.CEILING
+        self._unload = None
+        start = self.tip_position() if self.overloaded else None
+        if start is not None:
+            start_m = np.asarray(start, dtype=float)
+            detected = self.events[-1].tip_m if self.events else None
+            travel_m = 0.0 if detected is None else float(np.linalg.norm(start_m - detected))
+            self._unload = (start_m, travel_m + self.cfg.retract_overload_margin_m)
+
+    def _unloading(self) -> bool:
+        """An overload now is the retract's own contact unloading (see the module)."""
+        if self._unload is None:
+            return False
+        tip = self.tip_position()
+        if tip is None:
+            return False
+        start_m, allowed_m = self._unload
+        if float(np.linalg.norm(np.asarray(tip, dtype=float) - start_m)) <= allowed_m:
+            return True
+        self._unload = None  # backed out past it: any later overload is a snag
+        return False
 
     def arm_for_move(self, retract: bool) -> None:
         """The mode of a move: CEILING for a retract, CONTACT for every other move."""
@@ -159,6 +190,7 @@ class ContactMonitor:
             axial = abs(f[2])
             over = axial > cfg.axial_threshold_n
         overload = sample.status != 0 and _overloaded(sample.status)
+        self.overloaded = overload
         self.over_threshold = over or overload
         if self._peak_open:
             assert lateral is not None
@@ -167,6 +199,9 @@ class ContactMonitor:
             return None
         if self.mode is MonitorMode.CEILING:
             c = self.ceiling_n
+            if overload and self._unloading():
+                self.overload_unload_samples += 1
+                return None
             if (
                 not overload
                 and c > 0.0
@@ -178,9 +213,10 @@ class ContactMonitor:
                 return None
             if lateral is None:
                 lateral = classify_force(f, cfg)[1]
-            detail = (
-                f"force during retract {magnitude:.2f} N (lateral {lateral:.2f} N, axial "
-                f"{axial:.2f} N) over the limit {self.ceiling_n:.1f} N"
+            detail = f"force during retract {magnitude:.2f} N (lateral {lateral:.2f} N, axial " + (
+                f"{axial:.2f} N) beyond the sensor's range"
+                if overload
+                else f"{axial:.2f} N) over the limit {self.ceiling_n:.1f} N"
             )
             self.latch.trip(StopReason.RETRACT_FORCE, sample.t_s, detail)
             self.mode = MonitorMode.OFF

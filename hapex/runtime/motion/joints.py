@@ -98,8 +98,8 @@ async def _move_joints(
     if ex.latch.tripped:
         outcome.stop = ex.latch.event
         return outcome
-    ex.monitor.arm_for_move(retract=retract)
     ex.monitor.tip_position = lambda: tuple(ex.tip_m())  # type: ignore[assignment,return-value]
+    ex.monitor.arm_for_move(retract=retract)
     contacts_before = len(ex.monitor.events)
     half_lat = 0.5 * ex.monitor.cfg.lateral_threshold_n
     half_ax = 0.5 * ex.monitor.cfg.axial_threshold_n

@@ -80,8 +80,8 @@ async def move_line(
     if ex.latch.tripped:
         outcome.stop = ex.latch.event
         return outcome
-    ex.monitor.arm_for_move(retract=kind is MoveKind.RETRACT)
     ex.monitor.tip_position = lambda: tuple(ex.tip_m())  # type: ignore[assignment,return-value]
+    ex.monitor.arm_for_move(retract=kind is MoveKind.RETRACT)
     contacts_before = len(ex.monitor.events)
     await ex.fresh_sample()
     state = _LineState(target, open_cells, extend, boundary)
