@@ -25,14 +25,13 @@ from hapex.core.reach import ReachMap, compute_reach
 from hapex.core.world import load_world
 from hapex.errors import UserError
 from hapex.runtime.clock import RealClock
-from hapex.runtime.contact_figures import summary_keys as contact_summary
 from hapex.runtime.direction_setup import direction_passes, probe_rule
-from hapex.runtime.explorer import ExploreAborted, Explorer, ExploreResult
+from hapex.runtime.explore_summary import run_summary
+from hapex.runtime.explorer import ExploreAborted, Explorer
 from hapex.runtime.journal_writer import JournalWriter
 from hapex.runtime.passes import Pass, explore_passes
 from hapex.runtime.recording.recorder import RecorderSlot, start_recorder
 from hapex.runtime.recording.recorder import summary_of as recording_summary
-from hapex.runtime.rig import Rig
 from hapex.runtime.run_files import audit_arm, build_run_rig, check_fast, export_run, save_run
 from hapex.runtime.runlog import RunFolder, default_run_dir
 from hapex.runtime.safety import (
@@ -272,7 +271,7 @@ def explore_outcome(req: ExploreRequest, console: Console) -> ExploreOutcome:
             Path(out), explorer.map, (c.tip_m for c in tips), tips, profile.tool.stick_radius_m
         )
         r = result if result is not None else explorer.result
-        summary = _summary(base_summary, r, explorer, rig, w0, out, stopped, exit_code)
+        summary = run_summary(base_summary, r, explorer, rig, w0, out, stopped, exit_code)
         summary["terrain"] = terrain
         summary["passes"] = len(passes)  # candidate stick directions
         summary["direction_groups"] = len(groups)  # groups of probes, one direction each
@@ -301,99 +300,6 @@ def _both(*fns: Callable[[Any], None]) -> Callable[[Any], None]:
             f(x)
 
     return call
-
-
-def _summary(
-    base_summary: dict[str, Any],
-    r: ExploreResult,
-    explorer: Explorer,
-    rig: Rig,
-    w0: float,
-    out: Path,
-    stopped: str | None,
-    exit_code: int,
-) -> dict[str, Any]:
-    return {
-        **base_summary,
-        "cells": explorer.map.counts_by_name(),
-        "moves": r.moves + r.bumps,
-        "free_moves": r.moves,
-        "bumps": r.bumps,
-        "transits": r.transits,
-        "arm_stops": rig.executor.moves_run,  # straight moves, each ending at rest
-        "grid_path_m": r.grid_path_m,  # the lines flown (ExploreResult.grid_path_m)
-        "grid_cell_path_m": r.grid_cell_path_m,  # the planner's path in cells
-        "tool_path_m": rig.executor.tool_path_m,
-        "contacts": r.contacts,
-        "contacts_outside_target": r.contacts_outside_target,
-        # Probes with the stick let through unknown cells, and their contacts (placed nowhere).
-        "through_probes": r.through_probes,
-        "through_contacts": r.through_contacts,
-        # Cells held free that the stick touched something in during a transit (each in
-        # map.json and the journal with what it was and why: hapex.runtime.transit_touch).
-        "corrections": len(explorer.map.corrections()),
-        "max_overtravel_m": r.max_overtravel_m,
-        **contact_summary(r.contact_records, simulated=rig.sim is not None),
-        "sim_time_s": r.sim_time_s,
-        "wall_time_s": time.perf_counter() - w0,
-        "loop_wall_time_s": r.wall_time_s,  # the exploration itself (no set-up, no saving)
-        "deferred_retries": r.deferred_retries,
-        "settles": r.settles,
-        "firmware_truncated_cycles": rig.sim.mock.truncated_cycles if rig.sim else None,
-        "firmware_truncated_moving_cycles": (
-            rig.sim.mock.truncated_moving_cycles if rig.sim else None
-        ),
-        "refusals": len(r.refusals),
-        # Re-tares at rest after the tool turned (no calibration file): the lateral bias the
-        # previous offset left at each new orientation, N, before it was removed.
-        "retares": [
-            {"turn_deg": round(t.turn_deg, 1), "lateral_bias_before_n": t.lateral_bias_before_n}
-            for t in rig.tares
-        ],
-        # Every control step's start lateness and compute time (s; zero lateness on the
-        # simulated clock, which waits for computation).
-        **rig.executor.timing.summary(),
-        # Steps that started too late: each braked the arm, and the move was re-planned.
-        "late_stops": rig.executor.late_stops,
-        # Each of them: when (the run's clock, s) and how late it started (s).
-        "late_steps": [{"t_s": t, "late_s": late} for t, late in rig.executor.late.stops],
-        # Holds at rest after repeated lateness (motion/late.py): when, how long, the latest
-        # tick while holding, and whether the loop kept time again (else the run stopped).
-        "late_holds": [
-            {"t_s": h.t_s, "held_s": h.held_s, "worst_late_s": h.worst_late_s, "quiet": h.quiet}
-            for h in rig.executor.late.holds
-        ],
-        "scheduling": _scheduling(rig),
-        **_pacing(rig),
-        "map": str(Path(out) / mapio.MAP_FILE),
-        "run_dir": str(out),
-        "stopped": stopped,
-        "exit_code": exit_code,
-    }
-
-
-def _pacing(rig: Rig) -> dict[str, Any]:
-    """The Kinova pacing thread's figures (hardware only: the simulated rig paces on its clock)."""
-    th = rig.pacing_thread
-    if th is None:
-        return {}
-    st = th.stats()
-    return {
-        "pacing_missed_cycles": st.missed_cycles,
-        "pacing_period_error_p99_s": st.period_error_p99_s,
-        "pacing_period_error_max_s": st.period_error_max_s,
-        "pacing_scheduling": th.scheduling,
-        "pacing_engine": getattr(th, "engine", "Python thread"),
-    }
-
-
-def _scheduling(rig: Rig) -> str | None:
-    """The control loop thread's scheduling policy on the real clock (None when simulated):
-    a real-time one is held only while the arm moves (hapex.runtime.motion.moving)."""
-    got = getattr(rig.clock, "scheduling", None)
-    if got is None:
-        return None
-    return got.describe() + (" while moving" if got.realtime else "")
 
 
 def _dry_run_hardware(
