@@ -35,3 +35,25 @@ def test_lever_reverses_lateral_and_keeps_axial():
     f = dome_force(R, np.array([1.0, 2.0, 3.0]))
     assert f == pytest.approx([-1.0, -2.0, 3.0])
     assert np.allclose(LEVER @ LEVER, np.eye(3))
+
+
+def test_the_push_direction_is_recovered_from_what_the_dome_reads() -> None:
+    """The world's push on the stick, across its axis, from the reading the contact model
+    gives (the lever reverses it at the dome): what backing off sideways relies on."""
+    from hapex.core.stick_force import lateral_push_base
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        a, b, c = rng.uniform(-np.pi, np.pi, 3)
+        ca, sa, cb, sb, cc, sc = np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(c), np.sin(c)
+        R = (
+            np.array([[ca, -sa, 0], [sa, ca, 0], [0, 0, 1]])
+            @ np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
+            @ np.array([[1, 0, 0], [0, cc, -sc], [0, sc, cc]])
+        )
+        push = rng.normal(size=3)
+        across = push - (push @ R[:, 2]) * R[:, 2]
+        got = lateral_push_base(R, dome_force(R, push))
+        assert got is not None
+        assert np.allclose(got, across / np.linalg.norm(across), atol=1e-9)
+    assert lateral_push_base(np.eye(3), (0.0, 0.0, 5.0)) is None

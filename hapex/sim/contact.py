@@ -41,10 +41,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hapex.core.stick_force import LEVER
 from hapex.core.world import Box, World
 
 GRAVITY_MPS2 = 9.81
-LEVER = np.diag([-1.0, -1.0, 1.0])
 _SAMPLES = 65
 
 

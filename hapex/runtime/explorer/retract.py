@@ -6,6 +6,7 @@ import numpy as np
 
 from hapex.core.control import StopReason
 from hapex.core.grid import Index
+from hapex.core.stick_force import lateral_push_base
 from hapex.runtime.explorer.bookkeeping import ExplorerCore
 from hapex.runtime.explorer.status import ExploreAborted
 from hapex.runtime.motion import MoveKind, MoveOutcome, move_joints
@@ -63,7 +64,11 @@ class RetractMixin(ExplorerCore):
             to_m, self.retract_speed_mps, MoveKind.RETRACT, leaving | self._stick_cells_now()
         )
         self._backed(out, "retract")
-        if self.rig.monitor.over_threshold and not await self._back_off(out, leaving):
+        if (
+            self.rig.monitor.over_threshold
+            and not await self._back_off(out, leaving)
+            and not await self._ease_sideways(leaving)
+        ):
             raise ExploreAborted(StopReason.CONTACT, "force still above threshold after retract")
 
     def _backed(self, out: MoveOutcome, what: str) -> None:
@@ -98,9 +103,25 @@ class RetractMixin(ExplorerCore):
         start, end = last
         if float(np.linalg.norm(self.rig.executor.tip_m() - end)) > 0.002:
             return False
-        return await self._ease_along(start - end, self._stick_cells_now())
+        leaving = self._stick_cells_now()
+        return await self._ease_along(start - end, leaving) or await self._ease_sideways(leaving)
 
-    async def _ease_along(self, u: np.ndarray, leaving: frozenset[Index]) -> bool:
+    async def _ease_sideways(self, leaving: frozenset[Index]) -> bool:
+        """Still pressed after backing along the line: the stick lies against something along
+        its side (it grazed an edge while moving parallel to it, so the way back keeps it on
+        the edge: a wall's top corner in a cell held free, an explore that stopped). On across
+        the stick, the way the force pushes it (:func:`hapex.core.stick_force.lateral_push_base`),
+        the same steps as :meth:`_ease_along`, each checked; False if that does not free it."""
+        ex = self.rig.executor
+        R = ex.model.fk_sensor(ex.measured_q())[:3, :3]
+        u = lateral_push_base(R, self.rig.monitor.last_force_n)
+        if u is None:
+            return False
+        return await self._ease_along(u, leaving, "eased sideways")
+
+    async def _ease_along(
+        self, u: np.ndarray, leaving: frozenset[Index], how: str = "backed off"
+    ) -> bool:
         """From where the tip rests, on along ``u``, ``BACK_OFF_STEPS_M`` at most, each step
         checked as every move is, until the force is under the thresholds; False if it is not
         (the run stops then, as before)."""
@@ -123,7 +144,7 @@ class RetractMixin(ExplorerCore):
                 return False
             if not self.rig.monitor.over_threshold:
                 self.result.refusals.append(
-                    f"backed off {1000 * d_m:.0f} mm: the stick pressed at rest"
+                    f"{how} {1000 * d_m:.0f} mm: the stick pressed at rest"
                 )
                 self._reset_latch()
                 return True
