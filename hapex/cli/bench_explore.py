@@ -44,6 +44,7 @@ def explore_bench(
     from hapex.runtime.bench_oracle import oracle_report, world_oracle
     from hapex.runtime.direction_setup import direction_passes
     from hapex.runtime.explore_session import ExploreRequest, run_explore
+    from hapex.sim.audit import sliver_depths_m
 
     shape = parse_grid(grid)
     prof = load_profile(profile)
@@ -53,7 +54,8 @@ def explore_bench(
     # The candidate directions' reach tables, built once: for the oracle and every run.
     passes = direction_passes(prof, spec)
     for w in world:
-        truth = world_oracle(prof, spec, load_world(w), passes) if with_oracle else None
+        world_boxes = load_world(w)
+        truth = world_oracle(prof, spec, world_boxes, passes) if with_oracle else None
         for p in planner:
             with tempfile.TemporaryDirectory() as tmp:
                 req = ExploreRequest(
@@ -70,6 +72,11 @@ def explore_bench(
                 s = run_explore(req, quiet)
                 if truth is not None:
                     s.update(oracle_report(truth, mapio.load_map(Path(s["map"]))))
+                    # How far a box reaches into each of those cells: a free cell holding a
+                    # sliver no probe line crossed reaches in less than half a cell.
+                    s["against_truth_reach_m"] = sliver_depths_m(
+                        spec, world_boxes, s["against_truth"]
+                    )
             s.pop("map", None)
             s.pop("run_dir", None)
             rows.append(s)
@@ -132,7 +139,8 @@ def explore_bench(
             Console().print(f"{s['world']} / {s['planner']}: missed {cells}")
         if s.get("against_truth"):
             Console().print(
-                f"{s['world']} / {s['planner']}: AGAINST THE TRUTH {s['against_truth']}"
+                f"{s['world']} / {s['planner']}: AGAINST THE TRUTH {s['against_truth']} "
+                f"(a box reaches {s.get('against_truth_reach_m')} m into each)"
             )
 
 

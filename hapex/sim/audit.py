@@ -10,6 +10,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from hapex.core.grid import GridSpec
 from hapex.core.kinematics import ArmModel, Part
 from hapex.core.world import World
 
@@ -85,3 +86,32 @@ def _chunk_hits(
             hits.append((k, names[int(c)], boxes[int(j)][2]))
     hits.sort(key=lambda h: h[0])  # stable: per step, capsules then boxes in their order
     return hits
+
+
+def reach_into_cell_m(lo_m: Sequence[float], hi_m: Sequence[float], world: World) -> float:
+    """How far the world's boxes reach into the cell ``[lo_m, hi_m]``: the largest distance
+    from the cell's boundary of a point inside a box (0 when none enters it; half the cell's
+    side when one covers its centre). A cell the tip reached the centre of without a touch,
+    which the truth calls occupied, holds a *sliver* of this depth that no probe line crossed
+    (README, "What free promises")."""
+    lo, hi = np.asarray(lo_m, dtype=float), np.asarray(hi_m, dtype=float)
+    center = (lo + hi) / 2.0
+    best = 0.0
+    for b in world.boxes:
+        a = np.maximum(np.asarray(b.min_m, dtype=float), lo)
+        z = np.minimum(np.asarray(b.max_m, dtype=float), hi)
+        if np.any(z <= a):
+            continue
+        # Per axis: the point of [a, z] farthest from the cell's faces is the one nearest the
+        # centre; the depth is the smallest of those per-axis distances.
+        nearest = np.clip(center, a, z)
+        depth = float(np.min(np.minimum(nearest - lo, hi - nearest)))
+        best = max(best, depth)
+    return best
+
+
+def sliver_depths_m(grid: GridSpec, world: World, cells: Iterable[Sequence[int]]) -> list[float]:
+    """:func:`reach_into_cell_m` of each cell (``(w, h, d)``), rounded to 0.1 mm."""
+    return [
+        round(reach_into_cell_m(*grid.cell_bounds_m((c[0], c[1], c[2])), world), 4) for c in cells
+    ]
