@@ -63,10 +63,16 @@ def test_one_contact_waits_for_a_second_direction() -> None:
 def test_two_directions_that_agree_confirm_the_lower_contact() -> None:
     ev = TipEvidence()
     ev.add(Observation(0, 0.0068, True, axis=D30))
-    ev.add(Observation(3, 0.0068 - 0.8 * CONFIRM_TOLERANCE_M, True, axis=D45))
+    ev.add(Observation(3, 0.0068 - 0.0008, True, axis=D45))
     assert ev.verdict is Verdict.CONFIRMED
-    assert ev.confirmed_tip_z_m == pytest.approx(0.0068 - 0.8 * CONFIRM_TOLERANCE_M)
+    assert ev.confirmed_tip_z_m == pytest.approx(0.0068 - 0.0008)
     assert ev.refuted == []
+    # The shallower stick higher by more than a side of either could make it (1.8 mm at 30
+    # and 45 down, less the sinking in): within the tolerance, but no proof.
+    ev2 = TipEvidence()
+    ev2.add(Observation(0, 0.0068, True, axis=D30))
+    ev2.add(Observation(3, 0.0068 - 0.8 * CONFIRM_TOLERANCE_M, True, axis=D45))
+    assert ev2.verdict is Verdict.OPEN and ev2.refuted == []
 
 
 def test_a_lower_contact_or_a_lower_pass_shows_the_higher_contact_was_the_side() -> None:
@@ -304,15 +310,97 @@ def test_a_contact_whose_shift_disagreed_is_not_confirmed_by_a_pair() -> None:
     ev.add(Observation(1, z45, True, axis=tuple(a45)))
     assert ev.confirmed_tip_z_m is None and ev.verdict is Verdict.OPEN
     assert not ev.confirms(a45)
-    # Without a shift that disagreed, the same pair confirms (the rule's known blind spot).
+    # Without a shift that disagreed, the pair does not confirm either now: the shallower
+    # stick is higher by less than the 3 mm tolerance but by more than a tip pair's sinking
+    # in could make it (the stick's radius, see test_a_pair_of_one_heading_confirms_no_edge).
     ev2 = TipEvidence()
     ev2.add(Observation(0, z30, True, axis=tuple(a30)))
     ev2.add(Observation(1, z45, True, axis=tuple(a45)))
-    assert ev2.confirmed_tip_z_m is not None
-    # A shifted descent without a contact (stopped above it) refutes nothing.
+    assert ev2.confirmed_tip_z_m is None
+    # A shifted descent without a contact (stopped above it) refutes nothing: a tip pair on a
+    # flat top still confirms after one.
     ev3 = TipEvidence()
-    o = Observation(0, z30, True, axis=tuple(a30))
+    o = Observation(0, 0.0561, True, axis=tuple(a30))
     ev3.add(o)
     assert not ev3.add_shifted(o, None)
-    ev3.add(Observation(1, z45, True, axis=tuple(a45)))
-    assert ev3.confirmed_tip_z_m is not None
+    ev3.add(Observation(1, 0.0560, True, axis=tuple(a45)))
+    assert ev3.confirmed_tip_z_m == 0.0560
+
+
+def test_a_pair_of_one_heading_confirms_no_edge_beyond_the_tips_reach() -> None:
+    """Two pitches of one heading over the edge of a taller box behind the point, measured on
+    a capsule coming down (0.3 mm sinking in either way): for edges from 8 mm (the tip's radius
+    and PAIR_REACH_M) to 4 cm behind the line, square to the heading and at 30 and 60 degrees
+    to it, the pair never confirms (on main the 3 mm tolerance confirmed 30 and 45 down over an
+    edge 6 to 10 mm behind: box family seed 17); the same pairs on a flat top confirm."""
+    from hapex.core.tip_evidence import PAIR_REACH_M, pair_side_step_m
+
+    r = 0.006
+    pairs = [((30, 30), (45, 30)), ((15, -30), (50, -30)), ((15, 30), (30, 30)),
+             ((30, -30), (50, -30)), ((15, 30), (45, 30))]  # fmt: skip
+    assert pair_side_step_m(30, 45) == pytest.approx(0.0018, abs=1e-4)
+    assert not independent(np.asarray(_ax(45, 30)), np.asarray(_ax(50, 30)))
+    at = np.array([0.80, 0.0])
+    for (p1, y1), (p2, y2) in pairs:
+        a1, a2 = _axis(p1, y1), _axis(p2, y2)
+        assert independent(a1, a2)
+        h = a1[:2] / np.linalg.norm(a1[:2])
+        for turn in (0.0, 30.0, -60.0):  # the edge's normal against the heading
+            c, s_ = math.cos(math.radians(turn)), math.sin(math.radians(turn))
+            n = np.array([h[0] * c - h[1] * s_, h[0] * s_ + h[1] * c])
+            for delta in (r + PAIR_REACH_M, 0.010, 0.015, 0.03):
+                z1 = _edge_contact_tip_z(at, a1, at - delta * n, n)
+                z2 = _edge_contact_tip_z(at, a2, at - delta * n, n)
+                assert min(z1, z2) > 0.0 + r + 0.002  # sides: the floor is at 0
+                for sink1, sink2 in ((0.0, 0.0), (0.0003, 0.0), (0.0, 0.0003)):
+                    ev = TipEvidence()
+                    ev.add(Observation(0, z1 - sink1, True, axis=tuple(a1)))
+                    ev.add(Observation(1, z2 - sink2, True, axis=tuple(a2)))
+                    assert ev.confirmed_tip_z_m is None, (p1, y1, p2, y2, turn, delta)
+        top = ((0.70, -0.30, -0.40), (0.95, 0.30, 0.05))
+        ev = TipEvidence()
+        ev.add(Observation(0, _contact_tip_z(tuple(at), a1, [top]), True, axis=tuple(a1)))
+        ev.add(Observation(1, _contact_tip_z(tuple(at), a2, [top]) - 0.0004, True, axis=tuple(a2)))
+        assert ev.confirmed_tip_z_m == pytest.approx(0.056 - 0.0004, abs=2e-4)
+
+
+def _edge_contact_tip_z(
+    xy: np.ndarray, axis: np.ndarray, edge_xy: np.ndarray, n: np.ndarray, r: float = 0.006
+) -> float:
+    """:func:`_contact_tip_z` over the floor (top at 0) and a box 0.20 m high filling the ground
+    behind the edge through ``edge_xy`` square to ``n`` (away from ``n``), any direction."""
+    a = np.asarray(axis, float) / float(np.linalg.norm(axis))
+    t = np.linspace(0.0, 0.30, 1501)
+
+    def clear(z: float) -> bool:
+        pts = np.array([xy[0], xy[1], z]) - t[:, None] * a
+        if float(np.min(pts[:, 2])) < r:
+            return False
+        u = np.maximum((pts[:, :2] - edge_xy) @ n, 0.0)
+        dz = np.maximum(pts[:, 2] - 0.20, 0.0)
+        return float(np.min(np.hypot(u, dz))) >= r
+
+    lo_z, hi_z = -0.2, 0.5
+    for _ in range(40):
+        mid = 0.5 * (lo_z + hi_z)
+        lo_z, hi_z = (lo_z, mid) if clear(mid) else (mid, hi_z)
+    return hi_z
+
+
+def test_contacts_down_two_lines_neither_confirm_nor_refute_each_other() -> None:
+    """Two columns' lines (a request near a column's edge, 1.2 cm apart): heights of two
+    places. A pair of one heading that would confirm on one line does not across two, and a
+    lower descent down the other line does not unseat a contact."""
+    from hapex.core.tip_evidence import same_line
+
+    a, b = (0.7710, -0.0344), (0.7832, -0.0344)
+    ev = TipEvidence()
+    ev.add(Observation(0, 0.2071, True, axis=D30, line_m=a))
+    ev.add(Observation(1, 0.2068, True, axis=D45, line_m=b))
+    assert ev.confirmed_tip_z_m is None
+    ev.add(Observation(2, 0.1500, False, axis=D30R, line_m=b))  # down line b, untouched
+    assert [o.line_m for o in ev.standing] == [a]
+    assert ev.confirms(np.asarray(D45), line_m=a) and not ev.confirms(np.asarray(D45), line_m=b)
+    ev.add(Observation(3, 0.2066, True, axis=D45, line_m=(a[0] + 0.0003, a[1])))
+    assert ev.confirmed_tip_z_m == 0.2066
+    assert same_line(ev.confirmed_line_m, a) and not same_line(ev.confirmed_line_m, b)

@@ -72,6 +72,15 @@ one height. The shift test sees such an edge: the same stick moved back rises on
 as the pairs and the three headings go (``shift_refuted``): only a check of its own (straight
 down) confirms it; it still bounds the terrain, and a lower descent still refutes it.
 
+**The stick's radius in the pairs** (:mod:`hapex.core.tip_pairs`): the body is a cylinder of
+the tip's radius, not a line; a pair of one heading confirms only when the shallower stick's
+contact is above the steeper's by less than any side contact beyond the tip's reach would put it.
+
+**One line.** Heights at one point only: a descent's line is the request's point moved into a
+column (up to 1.3 cm at a column's corner, :class:`hapex.core.descent.Descent`), and two
+directions may take two columns. Contacts on two lines are heights of two places: one refutes
+or confirms the other only on the same line (``SAME_LINE_M``), and the answer says which line.
+
 Heights here are the tip centre's (m, base frame), as the descent reports them.
 """
 
@@ -83,13 +92,51 @@ from enum import Enum
 
 import numpy as np
 
+from hapex.core.tip_pairs import (
+    CONFIRM_MIN_TAN_STEP,
+    PAIR_REACH_M,
+    PAIR_SINK_M,
+    SAME_HEADING_DEG,
+    SAME_LINE_M,
+    STRAIGHT_DOWN_MIN_PITCH_DEG,
+    TIP_RADIUS_M,
+    heading_deg,
+    independent,
+    pair_agrees,
+    pair_side_step_m,
+    pitch_deg,
+    same_line,
+)
+
+__all__ = [
+    "CONFIRM_MIN_TAN_STEP",
+    "CONFIRM_TOLERANCE_M",
+    "PAIR_REACH_M",
+    "PAIR_SINK_M",
+    "SAME_HEADING_DEG",
+    "SAME_LINE_M",
+    "STRAIGHT_DOWN_MIN_PITCH_DEG",
+    "TIP_RADIUS_M",
+    "Observation",
+    "TipEvidence",
+    "Verdict",
+    "descent_pitch_refusal",
+    "heading_deg",
+    "independent",
+    "is_shift",
+    "pair_agrees",
+    "pair_side_step_m",
+    "pitch_deg",
+    "same_line",
+    "shift_lines",
+    "shift_m",
+    "tip_evident",
+]
+
 # Two tip contacts at one point, from two directions, differ by the stick's sinking in before
 # the force passes its threshold (about 1 to 2 mm at 2000 N/m: 2 N lateral, 4 N axial) and the
 # tip's stop; the box family's answers fell 1.0 to 2.2 mm under the truth (BENCHMARKS.md 6b).
 CONFIRM_TOLERANCE_M = 0.003
-# The least step in tan(pitch) between two sticks of one heading whose agreeing contacts confirm
-# each other (see the module doc): 15 and 30 degrees down differ by 0.31, 30 and 45 by 0.42.
-CONFIRM_MIN_TAN_STEP = 0.3
 # The shift test (see the module doc): its tolerance (the same stick's two contacts on one flat
 # top differed by 1.0 mm at most in 37 tests of the box family, BENCHMARKS.md 6b; the side's
 # rose 6.5 and 6.8 mm where 6 were expected), sticks at least this far down, shifts within these.
@@ -103,16 +150,6 @@ SHIFT_MAX_M = 0.015
 # How near the shifted descent's line must be to the first's moved along the heading (a line
 # moved into its column by another amount is no shift: see the module doc).
 SHIFT_LINE_TOLERANCE_M = 0.0005
-# Steeper than this the stick counts as straight down (its body over the tip).
-STRAIGHT_DOWN_MIN_PITCH_DEG = 80.0
-# The same heading, within this.
-SAME_HEADING_DEG = 2.0
-
-
-def pitch_deg(axis_base: np.ndarray) -> float:
-    """How far down the stick points (degrees; negative: up)."""
-    a = np.asarray(axis_base, float)
-    return math.degrees(math.asin(max(-1.0, min(1.0, -float(a[2]) / float(np.linalg.norm(a))))))
 
 
 def descent_pitch_refusal(axis_base: np.ndarray, min_pitch_deg: float) -> str | None:
@@ -125,25 +162,6 @@ def descent_pitch_refusal(axis_base: np.ndarray, min_pitch_deg: float) -> str | 
             "needs: its root would be lower than its tip"
         )
     return None
-
-
-def heading_deg(axis_base: np.ndarray) -> float:
-    """Where the stick points, seen from above (degrees from base +x, left positive)."""
-    a = np.asarray(axis_base, float)
-    return math.degrees(math.atan2(float(a[1]), float(a[0])))
-
-
-def independent(axis_a: np.ndarray, axis_b: np.ndarray) -> bool:
-    """Whether agreeing contacts of sticks along ``axis_a`` and ``axis_b`` prove the tip's: no
-    straight edge could give both sides the same height (see the module doc)."""
-    pa, pb = pitch_deg(axis_a), pitch_deg(axis_b)
-    if max(pa, pb) >= STRAIGHT_DOWN_MIN_PITCH_DEG:
-        return True
-    dh = (heading_deg(axis_a) - heading_deg(axis_b) + 180.0) % 360.0 - 180.0
-    if abs(dh) > SAME_HEADING_DEG:
-        return False
-    step = abs(math.tan(math.radians(pa)) - math.tan(math.radians(pb)))
-    return step >= CONFIRM_MIN_TAN_STEP
 
 
 def shift_m(axis_base: np.ndarray, tolerance_m: float = SHIFT_TOLERANCE_M) -> float | None:
@@ -209,6 +227,7 @@ class Observation:
     contact: bool
     evident: bool = False
     axis: tuple[float, float, float] = (0.0, 0.0, -1.0)  # the stick's, root to tip (base)
+    line_m: tuple[float, float] | None = None  # where the tip went down (None: not known)
 
 
 @dataclass
@@ -216,6 +235,7 @@ class TipEvidence:
     """The descents at one request's point, and what they settle (see the module doc)."""
 
     tolerance_m: float = CONFIRM_TOLERANCE_M
+    tip_radius_m: float = TIP_RADIUS_M
     seen: list[Observation] = field(default_factory=list)
     # Contacts the shift test confirmed (ids of observations in ``seen``), and those whose
     # shifted descent met a contact that disagreed (see the module doc).
@@ -240,11 +260,26 @@ class TipEvidence:
         """The lowest tip height a descent reached at the point without a contact."""
         return min((o.tip_z_m for o in self.seen if not o.contact), default=math.inf)
 
+    def on_line(self, line_m: tuple[float, float] | None) -> list[Observation]:
+        """The descents down ``line_m`` (:func:`same_line`)."""
+        return [o for o in self.seen if same_line(o.line_m, line_m)]
+
     @property
     def standing(self) -> list[Observation]:
-        """Contacts no descent has got lower than: each still may be the tip's."""
-        low = min((o.tip_z_m for o in self.seen), default=math.inf)
-        return [o for o in self.seen if o.contact and o.tip_z_m <= low + self.tolerance_m]
+        """Contacts no descent down their line has got lower than: each still may be the
+        tip's (a lower descent down another line measured another place)."""
+        out = []
+        for o in self.seen:
+            low = min(p.tip_z_m for p in self.on_line(o.line_m))
+            if o.contact and o.tip_z_m <= low + self.tolerance_m:
+                out.append(o)
+        return out
+
+    def _provable_on(self, line_m: tuple[float, float] | None) -> list[Observation]:
+        return [
+            o for o in self.standing
+            if same_line(o.line_m, line_m) and id(o) not in self.shift_refuted
+        ]  # fmt: skip
 
     @property
     def provable(self) -> list[Observation]:
@@ -256,31 +291,57 @@ class TipEvidence:
         return Verdict.CONFIRMED if self.confirmed_tip_z_m is not None else Verdict.OPEN
 
     @property
-    def confirmed_tip_z_m(self) -> float | None:
-        """The tip's height on the terrain, once settled: a standing contact that confirms
-        itself, or two standing ones of :func:`independent` directions (the lowest standing)."""
-        standing = self.standing
+    def confirmed(self) -> list[Observation]:
+        """The contacts that settle the terrain, all down one line (empty while open): a
+        standing contact that confirms itself, one the shift test confirmed, two of
+        :func:`independent` directions whose heights :func:`pair_agrees`, or three headings;
+        with the standing contacts of that line that agree with them."""
+        standing = sorted(self.standing, key=lambda o: o.tip_z_m)
         evident = [o for o in standing if o.evident]
         if evident:
-            return min(o.tip_z_m for o in evident)
-        if any(id(o) in self.shift_confirmed for o in standing):
-            return min(o.tip_z_m for o in standing)
-        provable = self.provable
-        for i, a in enumerate(provable):
-            for b in provable[i + 1 :]:
-                if a.direction != b.direction and independent(
-                    np.asarray(a.axis), np.asarray(b.axis)
-                ):
-                    return min(o.tip_z_m for o in provable)
-        if len(_headings(o.axis for o in provable)) >= 3:
-            return min(o.tip_z_m for o in provable)
-        return None
+            return evident
+        for first in standing:
+            line = [o for o in standing if same_line(o.line_m, first.line_m)]
+            if any(id(o) in self.shift_confirmed for o in line):
+                return [o for o in line if id(o) not in self.shift_refuted or
+                        id(o) in self.shift_confirmed]  # fmt: skip
+            provable = self._provable_on(first.line_m)
+            for i, a in enumerate(provable):
+                for b in provable[i + 1 :]:
+                    if (
+                        a.direction != b.direction
+                        and independent(np.asarray(a.axis), np.asarray(b.axis), self.tip_radius_m)
+                        and pair_agrees(a.tip_z_m, a.axis, b.tip_z_m, b.axis, self.tip_radius_m)
+                    ):
+                        return provable
+            if len(_headings(o.axis for o in provable)) >= 3:
+                return provable
+        return []
 
-    def confirms(self, axis: np.ndarray) -> bool:
-        """Whether an agreeing contact of a stick along ``axis`` would confirm the standing ones:
-        independent of one of them, or a third heading."""
-        provable = self.provable
-        if any(independent(np.asarray(o.axis), np.asarray(axis)) for o in provable):
+    @property
+    def confirmed_tip_z_m(self) -> float | None:
+        """The tip's height on the terrain, once settled (:attr:`confirmed`, the lowest)."""
+        group = self.confirmed
+        return min(o.tip_z_m for o in group) if group else None
+
+    @property
+    def confirmed_line_m(self) -> tuple[float, float] | None:
+        """The line the settling contacts went down (None while open, or not known)."""
+        group = self.confirmed
+        return group[0].line_m if group else None
+
+    def confirms(self, axis: np.ndarray, line_m: tuple[float, float] | None = None) -> bool:
+        """Whether an agreeing contact of a stick along ``axis`` down ``line_m`` (the
+        candidate's line when None) would confirm the standing ones there: independent of one
+        of them, or a third heading."""
+        cand = self.candidate
+        if cand is None:
+            return False
+        if line_m is not None and not same_line(line_m, cand.line_m):
+            return False
+        provable = self._provable_on(cand.line_m)
+        r = self.tip_radius_m
+        if any(independent(np.asarray(o.axis), np.asarray(axis), r) for o in provable):
             return True
         heads = _headings(o.axis for o in provable)
         return len(heads) >= 2 and len(_headings([*(o.axis for o in provable), axis])) >= 3
@@ -293,7 +354,7 @@ class TipEvidence:
 
     @property
     def refuted(self) -> list[Observation]:
-        """Contacts a lower descent at the point showed were not the tip's."""
+        """Contacts a lower descent down their line showed were not the tip's."""
         keep = {id(o) for o in self.standing}
         return [o for o in self.seen if o.contact and id(o) not in keep]
 

@@ -276,7 +276,7 @@ class DirectionalProber:
             )
         tried: set[int] = set()
         total = ProbeAnswer(at_m, None, ProbeReason.OUT_OF_REACH)
-        evidence = TipEvidence()
+        evidence = TipEvidence(tip_radius_m=self.tip_radius_m)
         answers: list[tuple[ProbeAnswer, Observation | None, int | None]] = []
         nxt: Choice | None = choices[0]
         while nxt is not None and len(tried) < self.max_tries:
@@ -400,7 +400,7 @@ class DirectionalProber:
             z = reachable_depth_m(c.descent, pr.sweeps, self.map, pr.in_reach)
             if z < low - 0.002:
                 key = (
-                    not evidence.confirms(np.asarray(pr.axis)),
+                    not evidence.confirms(np.asarray(pr.axis), c.descent.line_m),
                     pr.axis[2] > -0.05,
                     self._cost(c.direction, c.descent),
                 )

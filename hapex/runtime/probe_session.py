@@ -220,6 +220,8 @@ def run_probe(req: ProbeRequest, console: Console) -> dict[str, Any]:
                 "at_m": one["at_m"],
                 "elevation_m": one["elevation_m"],
                 "reason": one["reason"],
+                # where the descent went down (the point moved into a column near its edge)
+                "line_m": one["line_m"],
                 **summary,
             }
         summary.update(audit_arm(rig, model, world, run))

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 from hapex.core.descent import ProbeReason
 from hapex.core.grid import CellState
-from hapex.core.tip_evidence import Observation, TipEvidence
+from hapex.core.tip_evidence import SAME_LINE_M, Observation, TipEvidence
 from hapex.runtime.probe_answer import ProbeAnswer
 
 if TYPE_CHECKING:
@@ -45,13 +45,8 @@ def settle(
     """The request's answer from its attempts: the confirmed contact (its cell occupied,
     the contacts of the other descents relabelled ``descent_unconfirmed``), else the best
     answer without a contact, else the unconfirmed contact."""
-    standing = {id(o) for o in evidence.standing}
-    confirmed = evidence.confirmed_tip_z_m is not None
-    agreeing = [
-        (a, o) for a, o, _ in answers
-        if confirmed and o is not None and id(o) in standing
-        and id(o) not in evidence.shift_refuted
-    ]  # fmt: skip
+    group = {id(o) for o in evidence.confirmed}
+    agreeing = [(a, o) for a, o, _ in answers if o is not None and id(o) in group]
     kept = {id(o) for _, o in agreeing}
     unconfirm(dp, (p for _a, o, p in answers if p is not None and id(o) not in kept))
     if agreeing:
@@ -68,6 +63,7 @@ def settle(
             lowest.detail += f"; confirmed by {n} directions"
         else:
             lowest.detail += "; confirmed by the same stick shifted along its heading"
+        lowest.detail += measured_where(at_m, lowest.line_m)
         return lowest
     others = [a for a, _, _ in answers if a.reason is not ProbeReason.CONTACT]
     best: ProbeAnswer | None = None
@@ -80,13 +76,29 @@ def settle(
         return ProbeAnswer(
             at_m, None, ProbeReason.UNCONFIRMED,
             f"a contact at {cand.tip_z_m:.4f} m (tip) that no second direction could check:"
-            " the stick's side may have touched; the terrain here is no higher",
+            " the stick's side may have touched; the terrain here is no higher"
+            + measured_where(at_m, a.line_m),
             a.column, a.contact_tip_m, lowest_m=cand.tip_z_m, line_m=a.line_m,
             direction_deg=a.direction_deg,
         )  # fmt: skip
     if best is None:
         best = ProbeAnswer(at_m, None, ProbeReason.NO_SAFE_APPROACH, "could not turn the tool")
     return best
+
+
+def measured_where(at_m: tuple[float, float], line_m: tuple[float, float] | None) -> str:
+    """Where the answer was measured, when not at the request's point: the descent's line,
+    moved into a column near a column's edge (up to 1.3 cm; :class:`hapex.core.descent.
+    Descent`)."""
+    if line_m is None:
+        return ""
+    off = math.hypot(line_m[0] - at_m[0], line_m[1] - at_m[1])
+    if off <= SAME_LINE_M:
+        return ""
+    return (
+        f"; measured at ({line_m[0]:.4f}, {line_m[1]:.4f}), {1000 * off:.1f} mm from the"
+        " request (its column's edge)"
+    )
 
 
 def observation(
@@ -96,10 +108,10 @@ def observation(
     the line)."""
     if ans.reason is ProbeReason.CONTACT and ans.contact_tip_m is not None:
         z = float(ans.contact_tip_m[2])
-        return Observation(direction, z, True, ans.tip_evident, axis)
+        return Observation(direction, z, True, ans.tip_evident, axis, ans.line_m)
     low = ans.lowest_m if ans.lowest_m is not None else lowest_m
     if math.isfinite(low):
-        return Observation(direction, float(low), False, axis=axis)
+        return Observation(direction, float(low), False, axis=axis, line_m=ans.line_m)
     return None
 
 
