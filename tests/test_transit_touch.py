@@ -156,3 +156,48 @@ def test_a_probe_whose_move_onto_the_line_meets_a_sliver_of_its_start_cell_still
     assert ans.elevation_m is not None and abs(ans.elevation_m - top_m) < 0.01
     assert [c.index for c in cells.corrections()] == [(1, 0, 0)]
     assert [c.kind for c in pr.contact_points] == ["transit", "descent"]
+
+
+def test_a_hard_touch_that_pushed_the_tip_aside_backs_out_through_the_contacts_point() -> None:
+    """A transit at full speed meets a post in a cell held free, head on at the tip's side: the
+    stop (2 cm at 0.2 m/s) presses past the sensor's range and pushes the tip about 3 mm off
+    its line. Straight back to the transit's start from there drags the stick across the post
+    (an unaligned wall's corner on the real clock: still overloaded past the unloading
+    travel, the run stopped); first back to where the contact was detected, then on."""
+    s = profile().grid.cell_size_m
+    g = GridSpec.placed((3, 2, 1), s, 0.60, -0.10, center_y_m=0.0)
+    c = np.asarray(g.center_m((1, 0, 0)))
+    post = Box((c[0] - 0.015, c[1] + 0.012, -0.40), (c[0] + 0.015, c[1] + 0.03, c[2]), "post")
+    world = World("post", (post,))
+    cells = ExplorationMap(g)
+    for i in g.indices():
+        cells.classify(i, CellState.FREE)  # the probes passed 6 mm from the post
+    rig, clock = make_rig(world, g)
+    ex = Explorer(
+        rig, g, make_planner("sweep", g, 0), compute_reach(model(), g, ready_q()), cells=cells
+    )
+    ex.probe_rule = None
+    seen: dict[str, object] = {}
+
+    async def body() -> None:
+        async with rig:
+            ex._apply_resumed_scene()
+            assert await ex._enter() and ex.current is not None
+            if ex.current != (0, 0, 0):
+                assert await ex._transit_to(
+                    Step((0, 0, 0), straightest_path(cells, ex.current, (0, 0, 0)))
+                )
+            n0 = len(rig.executor.trajectory)
+            seen["first"] = await ex._transit_to(Step((2, 0, 0), ((0, 0, 0), (1, 0, 0), (2, 0, 0))))
+            seen["path"] = [np.asarray(p.tip_m) for p in rig.executor.trajectory[n0:]]
+
+    clock.run(body())
+    assert seen["first"] is False and cells.state((1, 0, 0)) is CellState.OCCUPIED
+    touch = np.asarray(ex.transit_touches[0])
+    path: list[np.ndarray] = seen["path"]  # type: ignore[assignment]
+    stop = int(np.argmax([p[1] for p in path]))  # where the stop ended, farthest along +y
+    back = path[stop + 1 :]
+    assert min(float(np.linalg.norm(p - touch)) for p in back) < 0.001
+    notes = [r for r in ex.result.refusals if r.startswith("retract via the contact's point")]
+    assert notes, ex.result.refusals[-5:]
+    assert not rig.monitor.over_threshold

@@ -131,9 +131,15 @@ class ContactMonitor:
 
     def watch_retract(self) -> None:
         """CEILING mode for a retract. The limit is on the force's magnitude (the direction may
-        turn as the stick leaves what it pressed on): the profile's retract limit, or the
-        magnitude now plus the lateral threshold when the stick already presses harder."""
+        turn as the stick leaves what it pressed on): the profile's retract limit, or, when the
+        stick pressed harder, the larger of the magnitude now and the contact's peak so far
+        (while the stick has not come free of it), plus the lateral threshold."""
         now_n = float(np.linalg.norm(self.last_force_n))
+        if self._peak_open and self.peaks_n:
+            # Still on the contact: the stick pressed this hard already (the stop's overtravel;
+            # the arm settling as it starts back may press it there again), so a snag is a
+            # force beyond that.
+            now_n = max(now_n, float(np.hypot(*self.peaks_n[-1])))
         self.ceiling_n = max(self.cfg.retract_limit_n, now_n + self.cfg.lateral_threshold_n)
         self.mode = MonitorMode.CEILING
         self._unload = None

@@ -99,7 +99,7 @@ async def on_transit_touch(ex: RetractMixin, out: MoveOutcome) -> None:
     stop = earlier or cell is None or not ex.map.is_free(cell)
     if stop:
         # Off what it touched first, the way it came; then the stop says why.
-        await ex._retract(start, frozenset() if cell is None else frozenset({cell}))
+        await ex._retract(start, frozenset() if cell is None else frozenset({cell}), via_m=tip)
     if earlier:
         raise ExploreAborted(
             StopReason.CONTACT,
@@ -118,7 +118,7 @@ async def on_transit_touch(ex: RetractMixin, out: MoveOutcome) -> None:
     # Back the way it came, to where the move started. (A touch hard enough that backing out
     # pushes harder than the stop left it, or overloads the sensor, is the retract's own stop:
     # the run ends there, the cell corrected and the touch recorded.)
-    await ex._retract(start, frozenset({cell}))
+    await ex._retract(start, frozenset({cell}), via_m=np.asarray(tip, float))
     here = ex.grid.index_of(tuple(float(v) for v in ex.rig.executor.tip_m()))  # type: ignore[arg-type]
     if here == cell or ex.current == cell:
         await out_of_cell(ex, cell, np.asarray(tip, float))

@@ -16,6 +16,22 @@ from hapex.runtime.motion import MoveKind, MoveOutcome, move_joints
 BACK_OFF_STEPS_M = (0.002, 0.004, 0.007, 0.010)
 
 
+#: A retract goes back through the contact's point first when the tip rests farther than this
+#: off the straight line from that point to where the move started.
+VIA_OFF_LINE_M = 0.001
+
+
+def _off_line_m(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Distance of ``p`` from the line through ``a`` and ``b`` (from ``a`` when they meet)."""
+    u = b - a
+    n = float(np.linalg.norm(u))
+    if n < 1e-9:
+        return float(np.linalg.norm(p - a))
+    u = u / n
+    d = p - a
+    return float(np.linalg.norm(d - (d @ u) * u))
+
+
 class RetractMixin(ExplorerCore):
     async def _line(
         self, target_m: np.ndarray, speed: float, kind: MoveKind, open_cells=frozenset(), **kw
@@ -55,11 +71,33 @@ class RetractMixin(ExplorerCore):
 
         await back_along_path(self, out, q_start, "joint move back after a stop")
 
-    async def _retract(self, to_m: np.ndarray, leaving: frozenset[Index] = frozenset()) -> None:
+    async def _retract(
+        self,
+        to_m: np.ndarray,
+        leaving: frozenset[Index] = frozenset(),
+        via_m: np.ndarray | None = None,
+    ) -> None:
         """Back along the line just travelled to where the move started; the stick may still
-        be in the cells it is ``leaving``."""
+        be in the cells it is ``leaving``. ``via_m``: first back to this point of the way it
+        came (where the contact was detected), when the stop left the tip off that way (a
+        hard touch at transit speed pushes the stick aside by millimetres: straight to the
+        start from there drags it across what it met)."""
         self._reset_latch()
         self.status.phase = "retract"
+        if via_m is not None:
+            here = self.rig.executor.tip_m()
+            via = np.asarray(via_m, dtype=float)
+            off_m = _off_line_m(here, via, np.asarray(to_m, dtype=float))
+            if off_m > VIA_OFF_LINE_M and self._precheck(via, leaving | self._stick_cells_now()).ok:
+                self.result.refusals.append(
+                    f"retract via the contact's point: the stop left the tip {1000 * off_m:.1f} mm"
+                    " off the way back"
+                )
+                first = await self.rig.executor.move_line(
+                    via, self.retract_speed_mps, MoveKind.RETRACT, leaving | self._stick_cells_now()
+                )
+                self._backed(first, "retract")
+                self._reset_latch()
         out = await self.rig.executor.move_line(
             to_m, self.retract_speed_mps, MoveKind.RETRACT, leaving | self._stick_cells_now()
         )
@@ -143,9 +181,7 @@ class RetractMixin(ExplorerCore):
             if not more.reached:
                 return False
             if not self.rig.monitor.over_threshold:
-                self.result.refusals.append(
-                    f"{how} {1000 * d_m:.0f} mm: the stick pressed at rest"
-                )
+                self.result.refusals.append(f"{how} {1000 * d_m:.0f} mm: the stick pressed at rest")
                 self._reset_latch()
                 return True
         return False
