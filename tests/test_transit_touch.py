@@ -201,3 +201,34 @@ def test_a_hard_touch_that_pushed_the_tip_aside_backs_out_through_the_contacts_p
     notes = [r for r in ex.result.refusals if r.startswith("retract via the contact's point")]
     assert notes, ex.result.refusals[-5:]
     assert not rig.monitor.over_threshold
+
+
+def test_a_corrected_near_layer_cell_with_no_free_neighbour_is_left_to_the_front() -> None:
+    """The tip rests in a nearest-layer cell just corrected to occupied, and no face neighbour
+    is held free (box family seed 3 asked alone: a box fills the back of a top cell the
+    request's descent came in by). Before: 'no checked line leads out of it into a free cell',
+    the run stopped. The space in front of the grid is known free: it leaves that way."""
+    from hapex.runtime.transit_touch import correct, out_of_cell
+
+    s = profile().grid.cell_size_m
+    g = GridSpec.placed((3, 2, 2), s, 0.60, -0.10, center_y_m=0.0)
+    cells = ExplorationMap(g)
+    rig, clock = make_rig(World("empty", ()), g)
+    ex = Explorer(
+        rig, g, make_planner("sweep", g, 0), compute_reach(model(), g, ready_q()), cells=cells
+    )
+    ex.probe_rule = None
+
+    async def body() -> None:
+        async with rig:
+            ex._apply_resumed_scene()
+            assert await ex._enter() and ex.current is not None
+            cell = ex.current
+            assert cell[2] == 0 and cells.is_free(cell)
+            assert not any(cells.is_free(n) for n in g.neighbours6(cell))
+            correct(ex, cell, "touched in a test", "a test")
+            await out_of_cell(ex, cell, ex.center(cell) + np.array([0.01, 0.0, 0.0]))
+            assert ex.current is None
+            np.testing.assert_allclose(true_tip(rig), ex.front_point(cell), atol=0.003)
+
+    clock.run(body())

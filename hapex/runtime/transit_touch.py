@@ -17,7 +17,7 @@ the explorer's one-line move for every transit that ends on a contact):
    obstacle;
 4. the arm backs out the way it came, to where the move started (the last point known good);
    when that point is in the corrected cell, on out of it into a free neighbour, away from the
-   touch;
+   touch, or out of the grid into the space known free beside it;
 5. the move reports itself not reached: its caller re-plans with the corrected map.
 
 What stays a stop (:class:`~hapex.runtime.explorer.ExploreAborted`, the arm at rest first):
@@ -153,27 +153,33 @@ def record_touch(
 
 
 async def out_of_cell(ex: RetractMixin, cell: Index, touch_m: np.ndarray) -> None:
-    """From the centre of ``cell`` (now occupied) into a free face neighbour, the one farthest
-    from the touch first, by a checked straight line; a stop when there is none."""
+    """From the centre of ``cell`` (now occupied) into a free face neighbour, or out of the
+    grid into the space known free beside it (in front of a nearest-layer cell; over a top-row
+    one when the profile holds the space over the grid free), the one farthest from the touch
+    first, by a checked straight line; a stop when there is none."""
     c = np.asarray(ex.center(cell))
     away = touch_m - c
-    options = sorted(
-        (n for n in ex.grid.neighbours6(cell) if ex.map.is_free(n)),
-        key=lambda n: float(np.dot(np.asarray(ex.center(n)) - c, away)),
-    )
+    ways: list[tuple[Index | None, np.ndarray]] = [
+        (n, np.asarray(ex.center(n))) for n in ex.grid.neighbours6(cell) if ex.map.is_free(n)
+    ]
+    if cell[2] == 0:
+        ways.append((None, ex.front_point(cell)))
+    if cell[1] == ex.grid.shape[1] - 1 and ex.rig.profile.grid.above_known_free:
+        ways.append((None, c + np.array([0.0, 0.0, ex.grid.cell_size_m])))
+    ways.sort(key=lambda w: float(np.dot(w[1] - c, away)))
     q = ex.rig.executor.measured_q()
-    for n in options:
-        chk = check_line(ex.rig.model, ex.rig.scene, q, ex.center(n), frozenset({cell}))
+    for n, p in ways:
+        chk = check_line(ex.rig.model, ex.rig.scene, q, p, frozenset({cell}))
         if not chk.ok:
             continue
         ex._reset_latch()
         ex.status.phase = "out of a corrected cell"
         mv = await ex.rig.executor.move_line(
-            ex.center(n), ex.retract_speed_mps, MoveKind.RETRACT, frozenset({cell})
+            p, ex.retract_speed_mps, MoveKind.RETRACT, frozenset({cell})
         )
         ex._check_abort(mv)
         if mv.reached:
-            ex.current = n
+            ex.current = n  # None: out of the grid
             return
         break
     raise ExploreAborted(
