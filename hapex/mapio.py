@@ -13,7 +13,10 @@ Positions are in the arm base frame (x forward, y left, z up), metres; indices f
 ``reason`` is present exactly for the cells that were not reached (out_of_reach, blocked).
 A corrected cell (held free, then touched: :meth:`ExplorationMap.correct`) also says what it
 was and why it changed: ``{"state": "occupied", "was": "free", "why": "..."}``; the journal's
-line of a correction says the same.
+line of a correction says the same. The contact candidates (:class:`ContactCandidates`, sets of
+cells one of which holds a contact) are saved as ``"contact_candidates": [{"cells": [[w, h, d],
+...], "target": [w, h, d]}, ...]`` (absent: none), and a journal line ``{"candidates": [...],
+"target": [...]}`` records each as it is found.
 
 The journal (JSON lines) holds a header line, then one line per classified cell, each flushed
 and fsynced before :meth:`Journal.append` returns: a cell counts as classified once that call
@@ -36,7 +39,14 @@ from types import TracebackType
 from typing import Any, BinaryIO
 
 from hapex.core.grid import CellState, GridSpec, Index
-from hapex.core.map import Classification, ExplorationMap, MapConflict, Reason
+from hapex.core.map import (
+    Classification,
+    ContactCandidates,
+    ExplorationMap,
+    MapChange,
+    MapConflict,
+    Reason,
+)
 from hapex.errors import ConfigError
 
 #: File names inside a run folder.
@@ -184,7 +194,24 @@ def _cell_to_dict(
     return out
 
 
-def _apply(cells: ExplorationMap, change: Classification, where: str) -> None:
+def _candidates_from(raw: dict[str, Any], grid: GridSpec, where: str) -> ContactCandidates:
+    cells = raw.get("cells", raw.get("candidates"))
+    if not isinstance(cells, list) or not cells:
+        raise ConfigError(f"{where}: contact candidates need a non-empty list of cells")
+    out = []
+    for v in [*cells, raw.get("target")]:
+        index = _int_triple(v, f"{where} contact candidates")
+        if not grid.contains(index):
+            raise ConfigError(f"{where}: index {list(index)} is outside the grid")
+        out.append(index)
+    return ContactCandidates(frozenset(out[:-1]), out[-1])
+
+
+def _candidates_to(c: ContactCandidates) -> dict[str, Any]:
+    return {"cells": [list(i) for i in sorted(c.cells)], "target": list(c.target)}
+
+
+def _apply(cells: ExplorationMap, change: MapChange, where: str) -> None:
     try:
         cells.apply(change)
     except MapConflict as e:
@@ -202,6 +229,11 @@ def map_to_dict(cells: ExplorationMap) -> dict[str, Any]:
         "cells": [
             _cell_to_dict(cells.grid, i, s, r, cells.correction(i)) for i, s, r in cells.items()
         ],
+        **(
+            {"contact_candidates": [_candidates_to(c) for c in cells.candidates()]}
+            if cells.candidates()
+            else {}
+        ),
     }
 
 
@@ -227,6 +259,11 @@ def map_from_dict(data: object, where: str = "map") -> ExplorationMap:
         seen.add(idx)
         if change is not None:
             _apply(cells, change, cw)
+    raw_sets = data.get("contact_candidates", [])
+    if not isinstance(raw_sets, list) or not all(isinstance(r, dict) for r in raw_sets):
+        raise ConfigError(f"{where}: 'contact_candidates' must be a list of objects")
+    for n, raw in enumerate(raw_sets):
+        _apply(cells, _candidates_from(raw, grid, f"{where} candidates {n + 1}"), where)
     return cells
 
 
@@ -284,7 +321,10 @@ def _journal_header(grid: GridSpec) -> str:
     return json.dumps({"format": JOURNAL_FORMAT, "version": VERSION, "grid": grid_to_dict(grid)})
 
 
-def _change_line(change: Classification) -> str:
+def _change_line(change: MapChange) -> str:
+    if isinstance(change, ContactCandidates):
+        cells = _candidates_to(change)["cells"]
+        return json.dumps({"candidates": cells, "target": list(change.target)})
     out: dict[str, Any] = {"index": list(change.index), "state": change.state.value}
     if change.reason is not None:
         out["reason"] = change.reason.value
@@ -320,8 +360,9 @@ def _split_journal(data: bytes, where: str) -> tuple[list[str], int]:
     return lines, good_len
 
 
-def read_journal(path: Path, grid: GridSpec | None = None) -> tuple[GridSpec, list[Classification]]:
-    """The grid and the classifications of a journal, torn last line ignored."""
+def read_journal(path: Path, grid: GridSpec | None = None) -> tuple[GridSpec, list[MapChange]]:
+    """The grid and the changes of a journal (classifications, contact candidates), torn last
+    line ignored."""
     path = Path(path)
     where = f"journal {path}"
     try:
@@ -343,9 +384,13 @@ def read_journal(path: Path, grid: GridSpec | None = None) -> tuple[GridSpec, li
     jgrid = grid_from_dict(header.get("grid"), where)
     if grid is not None and not _same_grid(grid, jgrid):
         raise ConfigError(f"{where} is for {_describe(jgrid)}, not {_describe(grid)}")
-    changes = []
+    changes: list[MapChange] = []
     for n, text in enumerate(lines[1:], start=2):
-        change = _cell_from_dict(json.loads(text), jgrid, f"{where} line {n}")
+        raw = json.loads(text)
+        if isinstance(raw, dict) and "candidates" in raw:
+            changes.append(_candidates_from(raw, jgrid, f"{where} line {n}"))
+            continue
+        change = _cell_from_dict(raw, jgrid, f"{where} line {n}")
         if change is None:
             raise ConfigError(f"{where} line {n}: a journal line cannot say 'unknown'")
         changes.append(change)
@@ -383,10 +428,10 @@ class Journal:
         self._file.flush()
         os.fsync(self._file.fileno())
 
-    def append(self, change: Classification) -> None:
+    def append(self, change: MapChange) -> None:
         self._write_line(_change_line(change))
 
-    def extend(self, changes: Iterable[Classification]) -> None:
+    def extend(self, changes: Iterable[MapChange]) -> None:
         for c in changes:
             self.append(c)
 

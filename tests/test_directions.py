@@ -14,7 +14,7 @@ from simrig import make_rig, model, profile, ready_q, record_firmware, true_q
 from hapex.core.directions import Direction, ProbeKind, angle_deg, probe_kind
 from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.kinematics import ArmModel
-from hapex.core.map import Classification, ExplorationMap, Reason
+from hapex.core.map import Classification, ExplorationMap, MapChange, Reason
 from hapex.core.oracle import oracle
 from hapex.core.planners import make_planner
 from hapex.core.probe_options import ProbeRule
@@ -94,7 +94,9 @@ def explore_by_direction(
     path: list[np.ndarray] = []
     record_firmware(rig, lambda: path.append(true_q(rig)))
 
-    def journal(c: Classification) -> None:
+    def journal(c: MapChange) -> None:
+        if not isinstance(c, Classification):
+            return  # contact candidates: no cell classified
         axis = tuple(np.round(rig.model.exploring_rotation()[:, 2], 6))
         at[c.index] = by_axis.get(axis, (float("nan"), float("nan")))
 

@@ -35,7 +35,7 @@ def load_run_map(run: Path) -> tuple[ExplorationMap, str]:
             grid, changes = mapio.read_journal(journal)
             cells = ExplorationMap(grid)
             for ch in changes:
-                cells.classify(ch.index, ch.state, ch.reason)
+                cells.apply(ch)
         else:
             raise UserError(f"{run} holds no map ({mapio.MAP_FILE} or {mapio.JOURNAL_FILE})")
         return cells, _title(run)

@@ -16,6 +16,14 @@ Rules the map enforces (it raises :class:`MapConflict` otherwise):
   superseded ``free`` afterwards is a no-op;
 - the reason must fit the state (see :data:`REASONS_FOR`).
 
+The map also holds the **contact candidates** (:class:`ContactCandidates`): a contact that is in
+one of a few cells, not known which (a through probe's, :mod:`hapex.core.probe_through`). A set
+is *open* while none of its cells is occupied and two or more are not free; once all but one of
+its cells are free and that one is unknown, :meth:`~ExplorationMap.placed_candidates` names it
+(the caller classifies it occupied and journals that); a set with an occupied cell explains
+nothing more. A set is kept (and journaled, and saved with the map) as found, never dropped, so
+a resumed run knows it.
+
 *Blocked* is defined once, here (:meth:`ExplorationMap.enclosed_cells`): an unknown cell is
 enclosed when no chain of face-neighbour steps leads to it from a known-free cell (or from an
 ``entry`` cell the caller knows can be approached from outside the grid) through cells that
@@ -93,6 +101,19 @@ class Classification:
         return self.was is not None
 
 
+@dataclass(frozen=True)
+class ContactCandidates:
+    """A contact in one of ``cells`` (at least one of them holds what the stick touched; which
+    is not known), made by the probe of ``target``."""
+
+    cells: frozenset[Index]
+    target: Index
+
+
+#: What a map records and a journal holds, one line each.
+MapChange = Classification | ContactCandidates
+
+
 class ExplorationMap:
     """State (and reason) per cell of ``grid``; every cell starts unknown."""
 
@@ -104,6 +125,7 @@ class ExplorationMap:
         self._counts[CellState.UNKNOWN] = grid.cell_count
         self._order: list[Classification] = []
         self._corrected: dict[Index, Classification] = {}
+        self._candidates: list[ContactCandidates] = []
 
     def copy(self) -> ExplorationMap:
         """An independent copy (the grid is shared; it is immutable)."""
@@ -114,6 +136,7 @@ class ExplorationMap:
         other._counts = dict(self._counts)
         other._order = list(self._order)
         other._corrected = dict(self._corrected)
+        other._candidates = list(self._candidates)
         return other
 
     # -- queries ---------------------------------------------------------------------------
@@ -182,6 +205,62 @@ class ExplorationMap:
         """The correction of ``index``, or None when it was never corrected."""
         return self._corrected.get(index)
 
+    # -- contact candidates ----------------------------------------------------------------
+
+    def candidates(self) -> tuple[ContactCandidates, ...]:
+        """Every candidate set recorded, in order (open, placed or explained)."""
+        return tuple(self._candidates)
+
+    def _undecided(self, c: ContactCandidates) -> list[Index] | None:
+        """The cells of ``c`` not free, or None when one is occupied (nothing to learn)."""
+        if any(self._state[i] is CellState.OCCUPIED for i in c.cells):
+            return None
+        return sorted(i for i in c.cells if self._state[i] is not CellState.FREE)
+
+    def open_candidates(self) -> tuple[ContactCandidates, ...]:
+        """The sets still undecided: no cell occupied, two or more not free."""
+        out = []
+        for c in self._candidates:
+            left = self._undecided(c)
+            if left is not None and len(left) > 1:
+                out.append(c)
+        return tuple(out)
+
+    def candidate_cells(self) -> frozenset[Index]:
+        """The unknown cells of the open sets."""
+        return frozenset(i for c in self.open_candidates() for i in c.cells if self.is_unknown(i))
+
+    def placed_candidates(self) -> list[tuple[ContactCandidates, Index]]:
+        """``(set, cell)`` for each set whose cells are all free but ``cell``, unknown: the
+        contact is in it (its first set only, once per cell)."""
+        out: list[tuple[ContactCandidates, Index]] = []
+        for c in self._candidates:
+            left = self._undecided(c)
+            if (
+                left is not None
+                and len(left) == 1
+                and self.is_unknown(left[0])
+                and all(cell != left[0] for _c, cell in out)
+            ):
+                out.append((c, left[0]))
+        return out
+
+    def refuted_candidates(self) -> tuple[ContactCandidates, ...]:
+        """Sets whose every cell was found free (the contact was in a 'free' cell: a sliver a
+        probe's stick passed by; see :mod:`hapex.core.probe_through`)."""
+        return tuple(c for c in self._candidates if self._undecided(c) == [])
+
+    def add_candidates(self, c: ContactCandidates) -> ContactCandidates | None:
+        """Record a candidate set; the change, or None when it is recorded already."""
+        for i in (*c.cells, c.target):
+            self._check(i)
+        if not c.cells:
+            raise MapConflict(f"contact candidates of {c.target}: no cell")
+        if c in self._candidates:
+            return None
+        self._candidates.append(c)
+        return c
+
     # -- updates ---------------------------------------------------------------------------
 
     def classify(
@@ -244,7 +323,9 @@ class ExplorationMap:
         self._order.append(change)
         return change
 
-    def apply(self, change: Classification) -> Classification | None:
+    def apply(self, change: MapChange) -> MapChange | None:
+        if isinstance(change, ContactCandidates):
+            return self.add_candidates(change)
         if change.is_correction:
             if change.was is not CellState.FREE or change.state is not CellState.OCCUPIED:
                 raise MapConflict(

@@ -17,9 +17,10 @@ with the cells learned so far (free ones open the scene), until nothing more joi
 only ever frees obstacles, so the order does not matter and the result is what any explorer
 with these directions could classify at best; the cells probe-able but not learnable need
 knowledge no probe can give. With ``through`` it also takes the through probes the explorer
-makes last (the stick let through cells not known yet: it can find a cell free, never
-occupied); knowing more can then also refuse one (a crossed cell found occupied), so the
-fixpoint is what this order of learning gives.
+makes last (the stick let through cells not known yet: it finds its target free, or places its
+contact in the one opened cell its stick overlaps, or keeps a set of candidate cells the last of
+which not found free is occupied); knowing more can then also refuse one (a crossed cell found
+occupied), so the fixpoint is what this order of learning gives.
 """
 
 from __future__ import annotations
@@ -27,15 +28,22 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from hapex.core.approach import check_line
 from hapex.core.collision import CollisionScene
 from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.map import ExplorationMap
 from hapex.core.probe_options import DirectionTable, ProbeRule, RefusalCache, probeable_cells
-from hapex.core.probe_through import openable, probeable_through
+from hapex.core.probe_through import (
+    ThroughCache,
+    contact_candidates,
+    first_contact_m,
+    forget,
+    openable,
+    probeable_through,
+)
 from hapex.core.world import World
 
 
@@ -124,38 +132,116 @@ def learnable(
 ) -> OracleResult:
     """The cells a probing run could classify at best (see the module): the fixpoint of
     :func:`probeable_cells` from nothing known, with the ground truth answering each probe.
-    ``through``: also the through probes (:mod:`hapex.core.probe_through`, as the explorer
-    makes them once nothing else is left): one teaches its target only when the target is
-    truly free and the stick, in truth, meets nothing on the way (a contact on one is placed
-    nowhere)."""
+    ``through``: also the through probes (:mod:`hapex.core.probe_through`), as the explorer
+    makes them: only once no ordinary probe is left, and back to the ordinary probes after each
+    cell one teaches. The truth answers one by the first contact of the stick's capsule with a
+    world box along its line (:func:`first_contact_m`, the axis fixed): none, and the target is
+    free (when it truly is); else the opened cells the capsule at that contact overlaps, grown
+    by :data:`CONTACT_MARGIN_M`, are its candidates (:func:`contact_candidates`): one is
+    occupied; several are kept, and the last one not found free of a set is occupied; none, and
+    the crossed cells are not crossed again. Each such line is not asked again, and no through
+    probe crosses the unknown cells of an open set. (The run finds its candidates where the arm
+    rests after the stop, a few millimetres on: a set may differ by a cell.)"""
     occupied = truth_occupied(grid, world)
     scene = truth_scene(grid, body_min_m, body_max_m, body_exempt)
-    truth = truth_scene(grid, body_min_m, body_max_m, body_exempt)
-    truth.sync_free(i for i in grid.indices() if i not in occupied)
     known_free: set[Index] = set()
     how: dict[Index, tuple[int, Index | None]] = {}
     cache: RefusalCache = {}
-    changed = True
-    while changed:
-        changed = False
+    lines: ThroughCache = {}
+    sets: list[tuple[frozenset[Index], tuple[int, Index | None]]] = []
+    unplaced: set[Index] = set()
+    boxes = [(b.min_m, b.max_m) for b in world.boxes]
+
+    def learn(t: Index, h: tuple[int, Index | None]) -> None:
+        how[t] = h
+        if t not in occupied:
+            known_free.add(t)
+            scene.set_free(t)
+
+    def settle_sets() -> None:
+        """Each set whose cells are all free but one unknown: that one is occupied."""
+        placed = True
+        while placed:
+            placed = False
+            for cands, h in sets:
+                if any(c in how and c in occupied for c in cands):
+                    continue
+                left = [c for c in cands if c not in known_free]
+                if len(left) == 1 and left[0] not in how and left[0] in occupied:
+                    learn(left[0], h)
+                    placed = True
+
+    def open_cells() -> frozenset[Index]:
+        out: set[Index] = {c for c in unplaced if c not in how}
+        for cands, _h in sets:
+            if not any(c in how and c in occupied for c in cands):
+                left = [c for c in cands if c not in known_free]
+                if len(left) > 1:
+                    out.update(c for c in left if c not in how)
+        return frozenset(out)
+
+    def ordinary() -> None:
+        changed = True
+        while changed:
+            changed = False
+            for t in grid.indices():
+                if t in how:
+                    continue
+                hit = probeable_cells(tables, scene, grid, known_free, [t], rule, cache=cache)
+                if t in hit:
+                    learn(t, hit[t])
+                    settle_sets()
+                    changed = True
+
+    def through_once() -> bool:
+        """Through probes in grid order until one teaches a cell (True), or none is left."""
         for t in grid.indices():
-            if t in how:
-                continue
-            hit = probeable_cells(tables, scene, grid, known_free, [t], rule, cache=cache)
-            if t not in hit and through and t not in occupied:
-                unknown = openable(grid, [i for i in grid.indices() if i not in how], known_free)
-                crossing = probeable_through(tables, scene, grid, known_free, unknown, [t], rule)
-                if t in crossing:
-                    k, launch, _cells = crossing[t]
-                    q = tables[k].reach.q_of(launch)
-                    end = np.asarray(grid.center_m(t), dtype=float)
-                    if q is not None and check_line(tables[k].model, truth, q, end, {t}).ok:
-                        hit = {t: (k, launch)}
-            if t not in hit:
-                continue
-            how[t] = hit[t]
-            if t not in occupied:
-                known_free.add(t)
-                scene.set_free(t)
-            changed = True
+            while t not in how:
+                unknown = openable(grid, [i for i in grid.indices() if i not in how], known_free,
+                                   open_cells())  # fmt: skip
+                found = probeable_through(
+                    tables, scene, grid, known_free, unknown, [t], rule, cache=lines
+                )
+                if t not in found:
+                    break
+                k, launch, crossed = found[t]
+                q = tables[k].reach.q_of(launch)
+                assert q is not None
+                model: Any = tables[k].model
+                move = np.asarray(grid.center_m(t), dtype=float) - model.fk_tip(q)[:3, 3]
+                stick = [
+                    (np.asarray(c.a_m), np.asarray(c.b_m), float(c.radius_m))
+                    for c in model.collision_capsules(q)
+                    if getattr(c.part, "value", "") == "stick"
+                ]
+                hits = [first_contact_m(boxes, a, b, r, move) for a, b, r in stick]
+                got = [d for d in hits if d is not None]
+                if not got:
+                    if t in occupied:  # reached without a touch: a sliver; never counted
+                        forget(lines, k, t, launch)
+                        continue
+                    learn(t, (k, launch))
+                    settle_sets()
+                    return True
+                forget(lines, k, t, launch)
+                u = move / float(np.linalg.norm(move)) * min(got)
+                not_free = [c for c in grid.indices() if c not in known_free]
+                cands = contact_candidates(grid, [(a + u, b + u, r) for a, b, r in stick], not_free)
+                explained = any(c in how for c in cands)  # known occupied (free ones are not)
+                if len(cands) == 1 and not explained:
+                    (cell,) = cands
+                    if cell in occupied:
+                        learn(cell, (k, launch))
+                        return True
+                elif len(cands) > 1 and not explained:
+                    sets.append((cands, (k, launch)))
+                    settle_sets()
+                else:
+                    unplaced.update(crossed)
+        return False
+
+    while True:
+        ordinary()
+        if not through or not through_once():
+            break
     return OracleResult(frozenset(how), occupied, how)

@@ -36,9 +36,16 @@ def run_summary(
         "tool_path_m": rig.executor.tool_path_m,
         "contacts": r.contacts,
         "contacts_outside_target": r.contacts_outside_target,
-        # Probes with the stick let through unknown cells, and their contacts (placed nowhere).
+        # Probes with the stick let through unknown cells, and their contacts: placed in the
+        # one opened cell the stick overlapped, kept as a candidate set (later placed when all
+        # but one were found free; still open at the end), placed nowhere.
         "through_probes": r.through_probes,
         "through_contacts": r.through_contacts,
+        "through_placed": r.through_placed,
+        "through_candidate_sets": r.through_candidate_sets,
+        "candidates_placed_later": r.candidates_placed_later,
+        "candidate_sets_open": len(explorer.map.open_candidates()),
+        "through_unplaced": r.through_unplaced,
         # Cells held free that the stick touched something in during a transit (each in
         # map.json and the journal with what it was and why: hapex.runtime.transit_touch).
         "corrections": len(explorer.map.corrections()),

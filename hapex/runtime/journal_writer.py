@@ -14,7 +14,7 @@ from __future__ import annotations
 import queue
 import threading
 
-from hapex.core.map import Classification
+from hapex.core.map import MapChange
 from hapex.mapio import Journal
 from hapex.runtime.realtime import SchedulingSource, helper_policy
 
@@ -35,7 +35,7 @@ class JournalWriter:
         self._thread = threading.Thread(target=self._run, name="hapex-journal", daemon=True)
         self._thread.start()
 
-    def append(self, change: Classification) -> None:
+    def append(self, change: MapChange) -> None:
         if self.error is not None:
             raise self.error
         self._queue.put(change)

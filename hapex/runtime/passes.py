@@ -34,7 +34,7 @@ from dataclasses import dataclass, fields
 from hapex.core.directions import angle_deg
 from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.kinematics import ArmModel
-from hapex.core.map import Classification, ExplorationMap, Reason
+from hapex.core.map import ExplorationMap, MapChange, Reason
 from hapex.core.planners.base import Planner
 from hapex.core.probe_options import (
     DirectionTable,
@@ -146,7 +146,7 @@ async def explore_passes(
     make_planner: Callable[[], Planner],
     passes: list[Pass],
     cells: ExplorationMap,
-    journal: Callable[[Classification], None] | None,
+    journal: Callable[[MapChange], None] | None,
     observer: Observer | None,
     blend: bool,
     on_explorer: Callable[[Explorer], None] = lambda e: None,
@@ -183,6 +183,8 @@ async def explore_passes(
         )
         made.probe_rule = rule
         made.turn_via = tuple(tables)
+        # A resumed map may hold a candidate set its last free cell resolved before the kill.
+        made.place_candidates()
         return made
 
     def make_explorer(j: int) -> Explorer:
@@ -216,7 +218,8 @@ async def explore_passes(
             through = True
             k = await off_loop(
                 rig.clock, next_direction, rig, grid, passes, cells, rule, current,
-                through_exhausted, cache, through_cache, frozenset(suspect),
+                through_exhausted, cache, through_cache,
+                frozenset(suspect) | cells.candidate_cells(),
             )  # fmt: skip
         if k is None:
             break

@@ -36,16 +36,18 @@ async def probe_what_is_left(
     this direction, from the launch cell that makes it possible (the planner picks one launch
     per cell; another may be the one that works), nearest first. A launch no path at this
     direction leads to is reached by re-entering the grid, or else by ``turn`` (a turn of the
-    tool inside the grid). ``through`` (this direction's key, the cache, the suspect cells):
-    the through probes instead (:mod:`hapex.core.probe_through`); a line that ends on a
-    contact is never asked again, and the cells it crossed are never crossed again (what it
-    met is in one of them or in its target, which may well be free: behind a box, the cell
-    whose probe crosses the box)."""
+    tool inside the grid). ``through`` (this direction's key, the cache, the cells crossed by
+    through probes whose contact was placed nowhere): the through probes instead
+    (:mod:`hapex.core.probe_through`); a line that ends on a contact is never asked again;
+    the unknown cells of an open contact candidate set, and those an unplaced contact's probe
+    crossed, are not crossed again (what it met is in one of them); any of them may still be
+    found free as a probe's target, which is what resolves a set."""
     for _ in range(rounds):
         free = frozenset(cells.cells(CellState.FREE))
         targets = [i for i in grid.indices() if cells.is_unknown(i) and p.reach.is_in_reach(i)]
         crossing: dict[Index, frozenset[Index]] = {}
-        suspect: set[Index] = through[2] if through is not None else set()
+        unplaced: set[Index] = through[2] if through is not None else set()
+        suspect = _suspect(cells, unplaced)
         if through is not None:
             found = await off_loop(
                 rig.clock,
@@ -54,9 +56,7 @@ async def probe_what_is_left(
                 rig.scene,
                 grid,
                 free,
-                openable(
-                    grid, [i for i in grid.indices() if cells.is_unknown(i)], free, through[2]
-                ),
+                openable(grid, [i for i in grid.indices() if cells.is_unknown(i)], free, suspect),
                 targets,
                 rule or ProbeRule(0.0, 0.0),
                 cache=through[1],
@@ -88,7 +88,8 @@ async def probe_what_is_left(
                     progress = progress or not cells.is_unknown(t)
                 continue
             if t in crossing and (
-                crossing[t] & suspect or not all(cells.is_unknown(c) for c in crossing[t])
+                crossing[t] & _suspect(cells, unplaced)
+                or not all(cells.is_unknown(c) for c in crossing[t])
             ):
                 # Crossed by a through probe that met something since this round began, or
                 # the map learned one of its cells meanwhile (asked again next round): no
@@ -106,16 +107,25 @@ async def probe_what_is_left(
                 continue
             if t in crossing:
                 touched = explorer.result.through_contacts
+                lost = explorer.result.through_unplaced
                 await explorer.probe_planned(t, launch, crossing[t])
                 if through is not None and explorer.result.through_contacts > touched:
                     forget(through[1], through[0], t, launch)
-                    suspect.update(crossing[t])
+                    if explorer.result.through_unplaced > lost:
+                        unplaced.update(crossing[t])
                 progress = progress or not cells.is_unknown(t)
                 continue
             if await explorer.probe_planned(t, launch):
                 progress = progress or not cells.is_unknown(t)
         if not progress:
             return
+
+
+def _suspect(cells: ExplorationMap, unplaced: set[Index]) -> frozenset[Index]:
+    """The cells no through probe's stick may cross now: the unknown cells of the open contact
+    candidate sets (:meth:`ExplorationMap.candidate_cells`), and those a through probe whose
+    contact could not be placed crossed."""
+    return cells.candidate_cells() | frozenset(c for c in unplaced if cells.is_unknown(c))
 
 
 async def _reenter_towards(explorer: Explorer, launch: Index) -> bool:

@@ -10,7 +10,7 @@ import numpy as np
 
 from hapex.core.approach import LineCheck, check_line, planned_start
 from hapex.core.grid import CellState, GridSpec, Index
-from hapex.core.map import Classification, ExplorationMap, Reason
+from hapex.core.map import ContactCandidates, ExplorationMap, MapChange, Reason
 from hapex.core.planners.base import Planner
 from hapex.core.probe_options import DirectionTable, ProbeRule, tool_rule
 from hapex.core.reach import ReachMap
@@ -39,7 +39,7 @@ class ExplorerCore:
         planner: Planner,
         reach: ReachMap,
         cells: ExplorationMap | None = None,
-        journal: Callable[[Classification], None] | None = None,
+        journal: Callable[[MapChange], None] | None = None,
         observer: Observer | None = None,
         blend: bool = True,
         final: bool = True,
@@ -102,6 +102,31 @@ class ExplorerCore:
         if self.journal is not None:
             self.journal(change)
         self._notify(f"{index} {state.value}" + (f" ({reason.value})" if reason else ""))
+        if state is CellState.FREE and self.map.candidates():
+            self.place_candidates()
+
+    def place_candidates(self) -> None:
+        """Each contact candidate set whose cells are all free but one: that one is occupied
+        (:mod:`hapex.core.probe_through`), journaled and said."""
+        while True:
+            placed = self.map.placed_candidates()
+            if not placed:
+                return
+            c, cell = placed[0]
+            others = ", ".join(str(i) for i in sorted(c.cells - {cell}))
+            self.result.candidates_placed_later += 1
+            self.classify(cell, CellState.OCCUPIED)
+            self._notify(
+                f"contact of the through probe of {c.target} placed in {cell}: "
+                f"its other candidates ({others}) are free"
+            )
+
+    def add_candidates(self, c: ContactCandidates) -> None:
+        """Keep a contact's candidate set with the map (journaled: a resumed run has it)."""
+        change = self.map.add_candidates(c)
+        if change is not None and self.journal is not None:
+            self.journal(change)
+        self.place_candidates()
 
     def _notify(self, event: str = "") -> None:
         st = self.status

@@ -11,10 +11,12 @@ import numpy as np
 from hapex.core.approach import check_line
 from hapex.core.boundary import Boundary
 from hapex.core.grid import CellState, Index
+from hapex.core.map import ContactCandidates
 from hapex.core.planners.base import Planner
-from hapex.core.probe_through import AMBIGUOUS
+from hapex.core.probe_through import AMBIGUOUS, contact_candidates
 from hapex.runtime.explorer.retract import RetractMixin
-from hapex.runtime.motion import Extension, MoveKind
+from hapex.runtime.motion import Extension, MoveKind, MoveOutcome
+from hapex.runtime.offload import off_loop
 from hapex.runtime.retare import retare_if_turned
 
 
@@ -167,9 +169,10 @@ class ProbeMixin(RetractMixin):
         """Probe ``target`` from the free point ``launch_m`` with the stick (only) let through
         the unknown cells ``through`` (:mod:`hapex.core.probe_through`): all of the move at
         probe speed (the stick may meet something from its first millimetre), no blending,
-        the target free when the tip reaches its centre, a contact recorded and placed
-        nowhere; either way the tip ends back at the launch. False when the probe ended on
-        such a contact (ambiguous)."""
+        the target free when the tip reaches its centre; a contact placed in the one opened
+        cell the stick at rest overlaps, else kept as a candidate set with the map (or, with
+        none, placed nowhere); either way the tip ends back at the launch. False when the probe
+        ended on a contact."""
         self.status.phase = "probe"
         self.status.target = target
         refused = self._rule_refusal(target, launch_m)
@@ -206,11 +209,8 @@ class ProbeMixin(RetractMixin):
             return True
         ev = out.stop
         if out.contact is not None:
-            self._record_contact(out, None)
             self.result.through_contacts += 1
-            self._defer(target, AMBIGUOUS)
-            crossed = ", ".join(str(c) for c in sorted(through))
-            self._notify(f"contact on the through probe of {target} (across {crossed}): not placed")
+            await self._place_through_contact(out, target, through, opened)
             await self._retract(launch_m, opened)
             return False
         self._check_abort(out)
@@ -219,3 +219,48 @@ class ProbeMixin(RetractMixin):
         )
         await self._retract(launch_m, opened)
         return True
+
+    async def _place_through_contact(
+        self, out: MoveOutcome, target: Index, through: frozenset[Index], opened: frozenset[Index]
+    ) -> None:
+        """Where a through probe's contact is (:func:`hapex.core.probe_through.contact_candidates`,
+        the stick where the arm rests after the stop): in its one candidate (occupied), in one
+        of several (a set kept with the map), or nowhere known."""
+        q = self.rig.executor.measured_q()
+        stick = [
+            (np.asarray(c.a_m), np.asarray(c.b_m), float(c.radius_m))
+            for c in self.rig.model.collision_capsules(q)
+            if getattr(c.part, "value", "") == "stick"
+        ]
+        not_free = [c for c in self.grid.indices() if not self.map.is_free(c)]
+        cands = await off_loop(self.rig.clock, contact_candidates, self.grid, stick, not_free)
+        crossed = ", ".join(str(c) for c in sorted(through))
+        explained = any(self.map.state(c) is CellState.OCCUPIED for c in cands)
+        if len(cands) == 1 and all(self.map.is_unknown(c) for c in cands):
+            (cell,) = cands
+            self._record_contact(out, cell)
+            self.result.through_placed += 1
+            self.classify(cell, CellState.OCCUPIED)
+            self._notify(
+                f"contact on the through probe of {target} (across {crossed}): in {cell}, the "
+                "one opened cell the stick overlaps"
+            )
+            if cell != target:
+                self._defer(target, "its through probe met something in a crossed cell")
+            return
+        self._record_contact(out, None)
+        if len(cands) > 1 and not explained:
+            self.result.through_candidate_sets += 1
+            self._defer(target, "contact on its through probe: in one of several cells")
+            self._notify(
+                f"contact on the through probe of {target} (across {crossed}): in one of "
+                f"{', '.join(str(c) for c in sorted(cands))}"
+            )
+            self.add_candidates(ContactCandidates(cands, target))
+            return
+        self.result.through_unplaced += 1
+        self._defer(target, AMBIGUOUS)
+        why = f"a known obstacle among {sorted(cands)}" if explained else "no cell to place it in"
+        self._notify(
+            f"contact on the through probe of {target} (across {crossed}): not placed ({why})"
+        )

@@ -40,10 +40,15 @@ class ExploreResult:
     transit_cells: int = 0
     contacts: int = 0
     contacts_outside_target: int = 0
-    # Probes whose stick crossed unknown cells (hapex.core.probe_through), and the contacts
-    # they ended on (placed nowhere: ambiguous).
+    # Probes whose stick crossed unknown cells (hapex.core.probe_through), the contacts they
+    # ended on, and of those: placed at once (one candidate cell), kept as a candidate set, or
+    # placed nowhere (no candidate); and the candidate sets placed later (all but one free).
     through_probes: int = 0
     through_contacts: int = 0
+    through_placed: int = 0
+    through_candidate_sets: int = 0
+    through_unplaced: int = 0
+    candidates_placed_later: int = 0
     max_overtravel_m: float = 0.0
     contact_records: list[ContactFigures] = field(default_factory=list)
     deferred_retries: int = 0

@@ -32,7 +32,7 @@ import numpy as np
 from hapex.core.control import StopReason
 from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.link_poses import LinkPoses
-from hapex.core.map import Classification, ExplorationMap
+from hapex.core.map import Classification, ExplorationMap, MapChange
 from hapex.runtime.clock import SimClock
 from hapex.runtime.realtime import helper_policy
 from hapex.runtime.rig import Rig
@@ -345,8 +345,9 @@ class RecorderSlot:
         if self._make is not None and self.recorder is None:
             self.recorder = self._make()
 
-    def cell(self, change: Classification) -> None:
-        if self.recorder is not None:
+    def cell(self, change: MapChange) -> None:
+        # The recording logs cell states; contact candidates are the journal's and the map's.
+        if self.recorder is not None and isinstance(change, Classification):
             self.recorder.cell(change)
 
     def close(self) -> None:
