@@ -305,3 +305,31 @@ def test_a_shift_whose_line_would_be_moved_into_its_column_is_not_made() -> None
         assert lines and not any(is_shift(first, ln, axis, s) for ln in lines)
         lines = [c.line_m for c in descent_candidates(g, forward, every, 0.006)]
         assert any(is_shift(first, ln, axis, s) for ln in lines) is forward_ok
+
+
+def test_an_answer_measured_off_the_request_says_where() -> None:
+    """Box family seed 22, (0.6604, 0.1575): the point lies 0.4 mm from its column's edge, so
+    the descent's line is moved 8.6 mm or more into a column (the tip's radius and 3 mm). The
+    answer is the terrain on that line, and says so (on main it said nothing of it); the JSON
+    keeps the line."""
+    g = grid(SHAPE)
+    world, requests = box_world(g, 22)
+    at = (0.6604, 0.1575)
+    truth = next(r.top_m for r in requests if r.at_m == at)
+    rig, clock = make_rig(world, g)
+    dp = DirectionalProber(rig, g, passes(), ExplorationMap(g))
+
+    async def body():  # type: ignore[no-untyped-def]
+        async with rig:
+            return await dp.answer(at, 0)
+
+    ans = clock.run(body())
+    assert ans.reason is ProbeReason.CONTACT, (ans.detail, ans.attempts)
+    assert ans.line_m is not None and ans.line_m != at
+    assert ans.elevation_m == pytest.approx(top_at(world, *ans.line_m), abs=0.01)
+    assert ans.elevation_m == pytest.approx(truth, abs=0.01)
+    x, y = ans.line_m
+    off_mm = 1000 * ((x - at[0]) ** 2 + (y - at[1]) ** 2) ** 0.5
+    assert off_mm > 8.5  # the tip's radius and 3 mm from the edge, into either column
+    assert f"measured at ({x:.4f}, {y:.4f}), {off_mm:.1f} mm from the request" in ans.detail
+    assert ans.to_dict()["line_m"] == [x, y]
