@@ -148,15 +148,43 @@ def test_which_pairs_of_directions_prove_the_tip() -> None:
 
 
 def test_three_headings_that_agree_confirm() -> None:
-    """One straight edge gives two headings' sides one height at one edge direction; a third
-    heading's side would meet it elsewhere."""
+    """Three headings confirm where no one straight edge beyond the tip's reach could have met
+    their sticks' bodies at their heights: 30 down 30 left and right with 35 down 60 left do
+    (an edge explains them no better than 1.4 mm); an agreeing third heading is then sought."""
+    ev = TipEvidence()
+    ev.add(Observation(0, 0.2497, True, axis=D30))
+    ev.add(Observation(1, 0.2493, True, axis=D30R))
+    assert ev.confirmed_tip_z_m is None
+    assert ev.confirms(np.asarray(_ax(35, 60))) and not ev.confirms(np.asarray(_ax(30, 30)))
+    ev.add(Observation(2, 0.2495, True, axis=_ax(35, 60)))
+    assert ev.confirmed_tip_z_m == 0.2493
+
+
+def test_three_headings_one_edge_meets_at_one_height_do_not_confirm() -> None:
+    """45 down 30 left, 35 down 60 left and 30 down 30 right: one edge behind the line (its
+    normal 20 degrees left of +x) meets the three bodies within 0.6 mm from 8 mm to 1 cm
+    behind, within 2.8 mm at 3 cm, measured on a capsule coming down. On main the three
+    headings confirmed such contacts (its test of the rule used these very sticks, within
+    0.4 mm); not now."""
+    from hapex.core.tip_evidence import one_edge_explains
+
+    axes = [_axis(45, 30), _axis(35, 60), _axis(30, -30)]
+    at = np.array([0.80, 0.0])
+    n = np.array([math.cos(math.radians(20.5)), math.sin(math.radians(20.5))])
+    for delta, spread in ((0.008, 0.0006), (0.010, 0.0008), (0.030, 0.0030)):
+        zs = [_edge_contact_tip_z(at, a, at - delta * n, n) for a in axes]
+        assert min(zs) > 0.1  # the bodies on the edge (the floor at 0, the box 0.20 m high)
+        assert max(zs) - min(zs) <= spread
+        ev = TipEvidence()
+        for k, (z, a) in enumerate(zip(zs, axes, strict=True)):
+            ev.add(Observation(k, z, True, axis=tuple(a)))
+        assert ev.confirmed_tip_z_m is None, delta
+        if delta <= 0.010:
+            assert one_edge_explains(zs, [tuple(a) for a in axes])
     ev = TipEvidence()
     ev.add(Observation(0, 0.2497, True, axis=D45))
     ev.add(Observation(1, 0.2493, True, axis=_ax(35, 60)))
-    assert ev.confirmed_tip_z_m is None
-    assert ev.confirms(np.asarray(D30R)) and not ev.confirms(np.asarray(_ax(50, 30)))
-    ev.add(Observation(2, 0.2495, True, axis=D30R))
-    assert ev.confirmed_tip_z_m == 0.2493
+    assert not ev.confirms(np.asarray(D30R))
 
 
 def test_a_request_no_direction_got_onto_the_line_for_tries_the_next() -> None:

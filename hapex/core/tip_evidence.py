@@ -26,9 +26,12 @@ Two facts settle it:
   pairs that confirm are: the same heading with pitches whose tangents differ by at least
   ``CONFIRM_MIN_TAN_STEP`` (the heights then differ by ``delta`` times that for every edge: 3 mm
   once the edge is 1 cm off), or one stick straight down (its body crosses no edge off the
-  tip's radius); or three sticks of three headings (one straight edge gives two of them one
-  height at one edge direction, not all three). A second descent that gets lower at the point
-  shows the first contact was the side's.
+  tip's radius); or three sticks of three headings that no one straight edge beyond the tip's
+  reach could have met at their heights (:func:`hapex.core.tip_pairs.one_edge_explains`: one
+  edge gives two headings one height at one edge direction and three only nearly, but nearly
+  is within the tolerance: 45 down / 30 left, 35 down / 60 left and 30 down / 30 right meet an
+  edge 1 cm behind within 0.6 mm, 3 cm behind within 2.8 mm). A second descent that gets
+  lower at the point shows the first contact was the side's.
 
 One contact confirms itself only where the stick points straight down (within the probe rule's
 axial cone): its body is then a vertical cylinder over the tip, whose side can only be pushed
@@ -102,6 +105,7 @@ from hapex.core.tip_pairs import (
     TIP_RADIUS_M,
     heading_deg,
     independent,
+    one_edge_explains,
     pair_agrees,
     pair_side_step_m,
     pitch_deg,
@@ -123,6 +127,7 @@ __all__ = [
     "descent_pitch_refusal",
     "heading_deg",
     "independent",
+    "one_edge_explains",
     "is_shift",
     "pair_agrees",
     "pair_side_step_m",
@@ -314,7 +319,9 @@ class TipEvidence:
                         and pair_agrees(a.tip_z_m, a.axis, b.tip_z_m, b.axis, self.tip_radius_m)
                     ):
                         return provable
-            if len(_headings(o.axis for o in provable)) >= 3:
+            if len(_headings(o.axis for o in provable)) >= 3 and not one_edge_explains(
+                [o.tip_z_m for o in provable], [o.axis for o in provable], self.tip_radius_m
+            ):
                 return provable
         return []
 
@@ -344,7 +351,10 @@ class TipEvidence:
         if any(independent(np.asarray(o.axis), np.asarray(axis), r) for o in provable):
             return True
         heads = _headings(o.axis for o in provable)
-        return len(heads) >= 2 and len(_headings([*(o.axis for o in provable), axis])) >= 3
+        if len(heads) < 2 or len(_headings([*(o.axis for o in provable), axis])) < 3:
+            return False
+        zs = [o.tip_z_m for o in provable] + [cand.tip_z_m]
+        return not one_edge_explains(zs, [*(o.axis for o in provable), tuple(axis)], r)
 
     @property
     def candidate(self) -> Observation | None:

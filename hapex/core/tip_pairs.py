@@ -118,3 +118,49 @@ def same_line(a: tuple[float, float] | None, b: tuple[float, float] | None) -> b
     if a is None or b is None:
         return True
     return math.hypot(a[0] - b[0], a[1] - b[1]) <= SAME_LINE_M
+
+
+def one_edge_explains(
+    zs_m: Sequence[float],
+    axes: Sequence[Sequence[float]],
+    tip_radius_m: float = TIP_RADIUS_M,
+    reach_m: float = 0.30,
+    step_deg: float = 0.1,
+) -> bool:
+    """Whether one straight horizontal edge at least ``tip_radius_m + PAIR_REACH_M`` from the
+    line could have met the bodies of sticks along ``axes`` at the tip heights ``zs_m`` (within
+    twice ``PAIR_SINK_M``): the three headings' rule with the stick's radius (see
+    :mod:`hapex.core.tip_evidence`). An edge square to ``n`` at ``delta`` behind the line meets
+    a body of heading ``h`` (``h . n = cos a > 0``; else it cannot: its body trails away) when
+    the tip is at ``z_e - delta t + r sqrt(1 + t^2)``, ``t = tan(p) / cos(a)``; for each
+    edge direction (every ``step_deg``) the spread of ``z + delta t - r sqrt(1 + t^2)`` over
+    the sticks is convex and piecewise linear in ``delta``, so its least over ``delta`` is at
+    an end or where two of them cross. Two edges of one top at one height are not excluded."""
+    r, rho = tip_radius_m, tip_radius_m + PAIR_REACH_M
+    z = np.asarray(zs_m, float)
+    a = np.asarray(axes, float)
+    a = a / np.linalg.norm(a, axis=1)[:, None]
+    horiz = np.linalg.norm(a[:, :2], axis=1)
+    h = a[:, :2] / horiz[:, None]
+    tan_p = -a[:, 2] / horiz
+    th = np.radians(np.arange(0.0, 360.0, step_deg))
+    n = np.stack([np.cos(th), np.sin(th)], axis=1)  # (k, 2)
+    cos_a = n @ h.T  # (k, m)
+    ok = np.all(cos_a > 1e-6, axis=1)
+    if not np.any(ok):
+        return False
+    t = tan_p[None, :] / cos_a[ok]  # (k', m)
+    base = z[None, :] - r * np.sqrt(1.0 + t * t)  # the edge's height less delta t, per stick
+    cands = [np.full(t.shape[0], rho), np.full(t.shape[0], reach_m)]
+    m = t.shape[1]
+    for i in range(m):
+        for j in range(i + 1, m):
+            dt = t[:, i] - t[:, j]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                d = (base[:, j] - base[:, i]) / dt
+            cands.append(np.where(np.isfinite(d), np.clip(d, rho, reach_m), rho))
+    best = np.inf
+    for d in cands:
+        vals = base + d[:, None] * t
+        best = min(best, float(np.min(vals.max(axis=1) - vals.min(axis=1))))
+    return best <= 2.0 * PAIR_SINK_M
