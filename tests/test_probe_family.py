@@ -258,18 +258,8 @@ def test_a_contact_whose_back_shift_cannot_be_made_is_checked_forward() -> None:
     5 mm back (the stick, further back, would cross a cell known occupied, and stopped above
     the contact) and was ``unconfirmed_contact``; the same stick 5 mm forward agrees, and the
     answer is the top."""
-    g = grid(SHAPE)
-    world, requests = box_world(g, 5)
     at = (0.8132, 0.1495)
-    truth = next(r.top_m for r in requests if r.at_m == at)
-    rig, clock = make_rig(world, g)
-    dp = DirectionalProber(rig, g, passes(), ExplorationMap(g))
-
-    async def body():  # type: ignore[no-untyped-def]
-        async with rig:
-            return await dp.answer(at, 0)
-
-    ans = clock.run(body())
+    world, truth, rig, ans = _answer_alone(5, at)
     assert ans.reason is ProbeReason.CONTACT, (ans.detail, ans.attempts)
     assert ans.elevation_m == pytest.approx(truth, abs=0.01)
     details = [str(a["detail"]) for a in ans.attempts]
@@ -312,18 +302,8 @@ def test_an_answer_measured_off_the_request_says_where() -> None:
     the descent's line is moved 8.6 mm or more into a column (the tip's radius and 3 mm). The
     answer is the terrain on that line, and says so (on main it said nothing of it); the JSON
     keeps the line."""
-    g = grid(SHAPE)
-    world, requests = box_world(g, 22)
     at = (0.6604, 0.1575)
-    truth = next(r.top_m for r in requests if r.at_m == at)
-    rig, clock = make_rig(world, g)
-    dp = DirectionalProber(rig, g, passes(), ExplorationMap(g))
-
-    async def body():  # type: ignore[no-untyped-def]
-        async with rig:
-            return await dp.answer(at, 0)
-
-    ans = clock.run(body())
+    world, truth, _rig, ans = _answer_alone(22, at)
     assert ans.reason is ProbeReason.CONTACT, (ans.detail, ans.attempts)
     assert ans.line_m is not None and ans.line_m != at
     assert ans.elevation_m == pytest.approx(top_at(world, *ans.line_m), abs=0.01)
@@ -333,3 +313,19 @@ def test_an_answer_measured_off_the_request_says_where() -> None:
     assert off_mm > 8.5  # the tip's radius and 3 mm from the edge, into either column
     assert f"measured at ({x:.4f}, {y:.4f}), {off_mm:.1f} mm from the request" in ans.detail
     assert ans.to_dict()["line_m"] == [x, y]
+
+
+def _answer_alone(seed: int, at: tuple[float, float]):  # type: ignore[no-untyped-def]
+    """One request of box family ``seed``'s world answered alone on a fresh map: the world,
+    the truth at the point, the rig and the answer."""
+    g = grid(SHAPE)
+    world, requests = box_world(g, seed)
+    truth = next(r.top_m for r in requests if r.at_m == at)
+    rig, clock = make_rig(world, g)
+    dp = DirectionalProber(rig, g, passes(), ExplorationMap(g))
+
+    async def body():  # type: ignore[no-untyped-def]
+        async with rig:
+            return await dp.answer(at, 0)
+
+    return world, truth, rig, clock.run(body())
