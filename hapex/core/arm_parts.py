@@ -1,5 +1,5 @@
 """The small shared pieces of the arm model (:mod:`hapex.core.kinematics`): angle wrapping,
-the collision capsules and their parts, and the elementary rotations. Pure."""
+the collision capsules and their parts. Pure."""
 
 from __future__ import annotations
 
@@ -22,16 +22,6 @@ def _norm(v: np.ndarray) -> float:
     (``sqrt(v.dot(v))``: the same number) without its argument checks (3 us a call, six to
     eight calls an IK solve)."""
     return math.sqrt(v.dot(v))
-
-
-def _rot_y(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _rot_z(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 class Part(Enum):

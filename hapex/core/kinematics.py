@@ -31,8 +31,6 @@ from hapex.core.arm_parts import (
     _capsule,
     _CapsuleSpec,
     _norm,
-    _rot_y,
-    _rot_z,
     wrap_pi,
 )
 from hapex.core.arm_urdf import (
@@ -43,6 +41,7 @@ from hapex.core.arm_urdf import (
     read_urdf,
 )
 from hapex.core.ik import IKResult, IKStatus, ik_result, solve_ik
+from hapex.core.rotation import rot_y, rot_z
 from hapex.core.stick_task import NullSpaceSettings, distance_cost, task_jacobian
 from hapex.errors import ConfigError, KinematicsError
 
@@ -110,9 +109,9 @@ class ArmModel:
 
         tool = profile.tool
         self._R_explore = (
-            _rot_z(math.radians(tool.yaw_deg))
-            @ _rot_y(math.pi / 2.0 + math.radians(tool.pitch_deg))
-            @ _rot_z(math.radians(tool.roll_deg))
+            rot_z(math.radians(tool.yaw_deg))
+            @ rot_y(math.pi / 2.0 + math.radians(tool.pitch_deg))
+            @ rot_z(math.radians(tool.roll_deg))
         )
         self._body = (np.array(profile.body.min_m, float), np.array(profile.body.max_m, float))
         self.roll_is_last_joint = self._roll_is_last_joint()
