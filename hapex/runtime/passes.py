@@ -8,17 +8,23 @@ elsewhere. Each candidate direction (the profile's ``[tool]`` orientation and
 
 The loop, on the shared map:
 
-1. Among the directions, nearest first to the current one (the cheapest reorientation), take
+1. Among the directions, nearest first to the current one (the cheapest reorientation: the
+   current direction itself, then by the time the turn's joint move takes from where the arm
+   is to the direction's pose at the near-face cell it can enter by,
+   :mod:`hapex.core.turn_cost`; by the stick's axis angle before the first group), take
    the first that has a possible probe with what is known now
    (:func:`hapex.core.probe_options.probeable_cells`: probe rule, IK at that direction, the
    straight line clear of everything not known free).
 2. Leave the grid through known-free cells, turn the tool in free space in front of it (the
-   joint path checked the whole way), re-enter and explore with the planner at that direction.
+   joint path checked the whole way), re-enter and explore with the planner at that direction
+   (the same direction as the last group's: on from where the tip is).
 3. Repeat until no direction has a possible probe. A direction whose group classified nothing
    is not tried again until the map learns something.
 4. Then the through probes (:mod:`hapex.core.probe_through`, ``[grid] through_probes``): the
-   direction nearest first with a probe whose stick, and only the stick, crosses cells not known
-   yet; after each such group, back to 1 (what it learned may open ordinary probes).
+   direction with a probe whose stick, and only the stick, crosses the fewest cells not known
+   yet, nearest first among equals, for its probes across that many
+   (:func:`hapex.runtime.direction_order.next_through`); after each such group, back to 1
+   (what it learned may open ordinary probes).
 
 Only then does a cell get its final not-reached state: out of reach (no direction reaches it),
 or blocked (no direction gives a safe probe with all that is known at the end, not even a
@@ -28,23 +34,17 @@ given; with a single direction this is the explorer's single run under that rule
 
 from __future__ import annotations
 
-from collections.abc import Awaitable, Callable, Collection
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, fields
 
-from hapex.core.directions import angle_deg
 from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.kinematics import ArmModel
 from hapex.core.map import ExplorationMap, MapChange, Reason
 from hapex.core.planners.base import Planner
-from hapex.core.probe_options import (
-    DirectionTable,
-    ProbeRule,
-    RefusalCache,
-    probeable_cells,
-    tool_rule,
-)
-from hapex.core.probe_through import ThroughCache, openable, probeable_through
+from hapex.core.probe_options import DirectionTable, ProbeRule, RefusalCache, tool_rule
+from hapex.core.probe_through import ThroughCache
 from hapex.core.reach import ReachMap
+from hapex.runtime.direction_order import Choice, next_direction, next_through
 from hapex.runtime.explorer import Explorer, ExploreResult, Observer
 from hapex.runtime.inside_turn import leave_turning, turn_inside_towards
 from hapex.runtime.offload import off_loop
@@ -89,55 +89,6 @@ def merge_results(map_: ExplorationMap, results: list[ExploreResult]) -> Explore
             elif isinstance(a, int | float):
                 setattr(out, f.name, a + b)
     return out
-
-
-def next_direction(
-    rig: Rig,
-    grid: GridSpec,
-    passes: list[Pass],
-    cells: ExplorationMap,
-    rule: ProbeRule | None,
-    current: int | None,
-    exhausted: dict[int, int],
-    cache: RefusalCache | None = None,
-    through: ThroughCache | None = None,
-    suspect: Collection[Index] = (),
-) -> int | None:
-    """The direction to explore with next: nearest to ``current`` first, the first with a
-    possible probe now; None when none has one. With ``through`` (its cache), the first with
-    a through probe (:mod:`hapex.core.probe_through`) instead."""
-    version = cells.grid.cell_count - cells.unknown_count
-    ref = passes[current if current is not None else 0].table.axis
-    order = sorted(
-        range(len(passes)), key=lambda k: (round(angle_deg(ref, passes[k].table.axis), 6), k)
-    )
-    free = frozenset(cells.cells(CellState.FREE))
-    unknown = [i for i in grid.indices() if cells.is_unknown(i)]
-    for k in order:
-        if exhausted.get(k) == version:
-            continue
-        p = passes[k]
-        targets = [i for i in unknown if p.reach.is_in_reach(i)]
-        if not targets:
-            continue
-        if through is not None:
-            hits: dict[Index, object] = dict(
-                probeable_through(
-                    [p.table], rig.scene, grid, free, openable(grid, unknown, free, suspect),
-                    targets,
-                    rule or ProbeRule(0.0, 0.0), True, through, keys=[k],
-                )
-            )  # fmt: skip
-        else:
-            hits = dict(
-                probeable_cells(
-                    [p.table], rig.scene, grid, free, targets, rule or ProbeRule(0.0, 0.0), True,
-                    cache,
-                )
-            )  # fmt: skip
-        if hits:
-            return k
-    return None
 
 
 async def explore_passes(
@@ -205,26 +156,33 @@ async def explore_passes(
     # The through probes (the stick let through unknown cells) come only once no direction
     # has an ordinary probe left, one group at a time: what each teaches may open ordinary
     # probes again.
+    # Per direction: turns inside the grid whose probe was then refused (probe_left.py).
+    refused_turns: dict[int, dict[tuple[Index, Index], int]] = {}
     through_cache: ThroughCache = {}
-    through_exhausted: dict[int, int] = {}
+    through_exhausted: dict[int, tuple[int, int]] = {}
     suspect: set[Index] = set()
     for _group in range(max_groups):
         # Up to seconds of planning with the arm at rest: off the loop on the real clock.
-        k = await off_loop(
-            rig.clock, next_direction, rig, grid, passes, cells, rule, current, exhausted, cache
-        )
+        q_now = rig.executor.measured_q()  # on the loop: planning threads never read the arm
+        choice = Choice(rig, grid, passes, cells, rule, current, q_now)
+        k = await off_loop(rig.clock, next_direction, choice, exhausted, cache)
         through = False
+        cross = (0, 0)  # a through group's probes cross more than cross[0], at most cross[1] cells
         if k is None and rig.profile.grid.through_probes:
             through = True
-            k = await off_loop(
-                rig.clock, next_direction, rig, grid, passes, cells, rule, current,
-                through_exhausted, cache, through_cache,
+            found = await off_loop(
+                rig.clock, next_through, choice, through_exhausted, through_cache,
                 frozenset(suspect) | cells.candidate_cells(),
             )  # fmt: skip
+            if found is not None:
+                k, cross = found[0], (found[1], found[2])
         if k is None:
             break
         inside = explorer is not None and explorer.current is not None
-        if inside and explorer is not None and not await explorer.leave_grid():
+        # The same direction again (what its group learned opened more probes there): on from
+        # where the tip is, without leaving the grid and entering it again.
+        stay = inside and k == current
+        if inside and not stay and explorer is not None and not await explorer.leave_grid():
             assert current is not None
             out, via = await leave_turning(explorer, tables, current, orient, make_explorer)
             if via is not None:
@@ -235,7 +193,12 @@ async def explore_passes(
         p = passes[k]
         use_orientation(rig, p.model)
         before = cells.unknown_count
+        last = explorer
         explorer = make_explorer(k)
+        if stay and last is not None:
+            explorer.current = last.current
+            if hasattr(last, "_last_moved"):
+                explorer._last_moved = last._last_moved  # the way back off a force at rest
         explorer.announce_pass_done = False
         explorer.enter_mid_face = results != []
         explorer.status.phase = f"direction {k + 1} of {len(passes)}"
@@ -245,14 +208,16 @@ async def explore_passes(
                 explorer.status.phase += ", through probes"
                 await probe_what_is_left(
                     explorer, rig, grid, p, cells, rule, cache, turn=turn_towards(explorer, k),
-                    through=(k, through_cache, suspect),
+                    through=(k, through_cache, suspect), cross=cross,
+                    refused_turns=refused_turns.setdefault(k, {}),
                 )  # fmt: skip
                 results.append(explorer.result)
             else:
                 results.append(await explorer.run())
                 await probe_what_is_left(
-                    explorer, rig, grid, p, cells, rule, cache, turn=turn_towards(explorer, k)
-                )
+                    explorer, rig, grid, p, cells, rule, cache, turn=turn_towards(explorer, k),
+                    refused_turns=refused_turns.setdefault(k, {}),
+                )  # fmt: skip
             explorer._notify("pass done")
         except BaseException:
             if not any(r is explorer.result for r in results):
@@ -260,9 +225,11 @@ async def explore_passes(
             raise
         current = k
         if cells.unknown_count == before:
-            (through_exhausted if through else exhausted)[k] = (
-                cells.grid.cell_count - cells.unknown_count
-            )
+            version = cells.grid.cell_count - cells.unknown_count
+            if through:
+                through_exhausted[k] = (version, cross[1])
+            else:
+                exhausted[k] = version
     if explorer is None:
         # Nothing could be probed at all: still give every cell its state.
         explorer = group_explorer(passes[0].reach, frozenset())

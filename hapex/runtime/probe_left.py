@@ -31,6 +31,8 @@ async def probe_what_is_left(
     rounds: int = 3,
     turn: Callable[[Index], Awaitable[bool]] | None = None,
     through: tuple[int, ThroughCache, set[Index]] | None = None,
+    cross: tuple[int, int] | None = None,
+    refused_turns: dict[tuple[Index, Index], int] | None = None,
 ) -> None:
     """After the planner at this direction has nothing left: every probe still possible at
     this direction, from the launch cell that makes it possible (the planner picks one launch
@@ -41,7 +43,14 @@ async def probe_what_is_left(
     (:mod:`hapex.core.probe_through`); a line that ends on a contact is never asked again;
     the unknown cells of an open contact candidate set, and those an unplaced contact's probe
     crossed, are not crossed again (what it met is in one of them); any of them may still be
-    found free as a probe's target, which is what resolves a set."""
+    found free as a probe's target, which is what resolves a set. ``cross``: only the through
+    probes across more than ``cross[0]`` and at most ``cross[1]`` unknown cells
+    (:func:`hapex.runtime.direction_order.next_through`). ``refused_turns`` (this direction's,
+    kept across its groups): ``(target, launch)`` -> the map's version when a turn inside the
+    grid to that launch was made and the probe after it refused; not turned for again while
+    the map is the same (the same turn lands on the same pose, where the same line is refused:
+    the benchmark world's (8, 5, 2) from (8, 4, 2), five turns of 12 s each)."""
+    memo = refused_turns if refused_turns is not None else {}
     for _ in range(rounds):
         free = frozenset(cells.cells(CellState.FREE))
         targets = [i for i in grid.indices() if cells.is_unknown(i) and p.reach.is_in_reach(i)]
@@ -62,6 +71,8 @@ async def probe_what_is_left(
                 cache=through[1],
                 keys=[through[0]],
             )
+            if cross is not None:
+                found = {t: f for t, f in found.items() if cross[0] < len(f[2]) <= cross[1]}
             inside = {t: launch for t, (_k, launch, _c) in found.items()}
             crossing = {t: c for t, (_k, _l, c) in found.items()}
         else:
@@ -99,24 +110,31 @@ async def probe_what_is_left(
             # No way to the launch at this direction from here: in again through a cell of the
             # near face that has one.
             stuck = cur is None or explorer.passable_path(cur, launch) is None
-            if (
-                stuck
-                and not await _reenter_towards(explorer, launch)
-                and (turn is None or not await turn(launch))
-            ):
-                continue
+            turned = False
+            if stuck and not await _reenter_towards(explorer, launch):
+                version = cells.grid.cell_count - cells.unknown_count
+                if turn is None or memo.get((t, launch)) == version:
+                    continue
+                if not await turn(launch):
+                    continue
+                turned = True
             if t in crossing:
                 touched = explorer.result.through_contacts
                 lost = explorer.result.through_unplaced
-                await explorer.probe_planned(t, launch, crossing[t])
-                if through is not None and explorer.result.through_contacts > touched:
+                made = await explorer.probe_planned(t, launch, crossing[t])
+                met = explorer.result.through_contacts > touched
+                if through is not None and met:
                     forget(through[1], through[0], t, launch)
                     if explorer.result.through_unplaced > lost:
                         unplaced.update(crossing[t])
                 progress = progress or not cells.is_unknown(t)
-                continue
-            if await explorer.probe_planned(t, launch):
-                progress = progress or not cells.is_unknown(t)
+            else:
+                made = await explorer.probe_planned(t, launch)
+                met = False
+                if made:
+                    progress = progress or not cells.is_unknown(t)
+            if turned and not made and not met and cells.is_unknown(t):
+                memo[(t, launch)] = cells.grid.cell_count - cells.unknown_count
         if not progress:
             return
 
