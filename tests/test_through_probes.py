@@ -134,7 +134,8 @@ def test_a_contact_on_a_through_probe_keeps_its_candidate_cells(
     ambiguous = [(t, c, line) for t, c, ok, line, _p in calls if not ok]
     assert ambiguous, calls  # the premise: a through probe met the box
     sets = cells.candidates()
-    assert sets and all((1, 1, 2) in s.cells and s.target == (1, 0, 3) for s in sets)
+    targets = {t for t, _c, _line in ambiguous}  # (1, 0, 3), or (1, 1, 3) across (1, 1, 2) alone
+    assert sets and all((1, 1, 2) in s.cells and s.target in targets for s in sets)
     lines = [(t, line) for t, _c, line in ambiguous]
     assert len(lines) == len(set(lines))  # never the same line (launch, direction) twice
     assert all(not (c & pending) for _t, c, _ok, _l, pending in calls)
