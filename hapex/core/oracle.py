@@ -140,15 +140,16 @@ def learnable(
     by :data:`CONTACT_MARGIN_M`, are its candidates (:func:`contact_candidates`): one is
     occupied; several are kept, and the last one not found free of a set is occupied; none, and
     the crossed cells are not crossed again. Each such line is not asked again, and no through
-    probe crosses the unknown cells of an open set. (The run finds its candidates where the arm
-    rests after the stop, a few millimetres on: a set may differ by a cell.)"""
+    probe crosses the unknown cells of an open set but its target. (The run finds its
+    candidates where the arm rests after the stop, a few millimetres on: a set may differ by a
+    cell.)"""
     occupied = truth_occupied(grid, world)
     scene = truth_scene(grid, body_min_m, body_max_m, body_exempt)
     known_free: set[Index] = set()
     how: dict[Index, tuple[int, Index | None]] = {}
     cache: RefusalCache = {}
     lines: ThroughCache = {}
-    sets: list[tuple[frozenset[Index], tuple[int, Index | None]]] = []
+    sets: list[tuple[frozenset[Index], Index, tuple[int, Index | None]]] = []
     unplaced: set[Index] = set()
     boxes = [(b.min_m, b.max_m) for b in world.boxes]
 
@@ -163,7 +164,7 @@ def learnable(
         placed = True
         while placed:
             placed = False
-            for cands, h in sets:
+            for cands, _t, h in sets:
                 if any(c in how and c in occupied for c in cands):
                     continue
                 left = [c for c in cands if c not in known_free]
@@ -173,11 +174,11 @@ def learnable(
 
     def open_cells() -> frozenset[Index]:
         out: set[Index] = {c for c in unplaced if c not in how}
-        for cands, _h in sets:
+        for cands, target, _h in sets:
             if not any(c in how and c in occupied for c in cands):
                 left = [c for c in cands if c not in known_free]
                 if len(left) > 1:
-                    out.update(c for c in left if c not in how)
+                    out.update(c for c in left if c not in how and c != target)
         return frozenset(out)
 
     def ordinary() -> None:
@@ -234,7 +235,7 @@ def learnable(
                         learn(cell, (k, launch))
                         return True
                 elif len(cands) > 1 and not explained:
-                    sets.append((cands, (k, launch)))
+                    sets.append((cands, t, (k, launch)))
                     settle_sets()
                 else:
                     unplaced.update(crossed)

@@ -27,8 +27,11 @@ probe can conclude:
   them explains the contact, or there is no candidate at all): placed nowhere
   (:data:`AMBIGUOUS`) and its crossed cells are not crossed again. The line is not asked again.
   The unknown cells of an open set are not crossed by a later through probe (each would likely
-  meet the same thing); any probe may still find one free as its *target* (an ordinary probe,
-  or a through probe whose crossing does not include it), which is what resolves the set.
+  meet the same thing), but for the target of the probe that made it: a through probe's target
+  is often free, the cell behind an obstacle in a crossed cell (on the benchmark world making
+  it uncrossable too cost (3, 2, 5) and (5, 2, 5), as it did the eighth session's suspects).
+  Any probe may still find a candidate free as its *target* (an ordinary probe, or a through
+  probe whose crossing does not include it), which is what resolves the set.
 
 **Why the placement is sound** (never against the truth). The capsule at rest holds a point of
 what was touched: the arm stops while the stick still presses on it (the force that tripped the
