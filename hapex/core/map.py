@@ -227,8 +227,15 @@ class ExplorationMap:
         return tuple(out)
 
     def candidate_cells(self) -> frozenset[Index]:
-        """The unknown cells of the open sets."""
-        return frozenset(i for c in self.open_candidates() for i in c.cells if self.is_unknown(i))
+        """The unknown cells of the open sets but each set's own target (no through probe
+        crosses them: :mod:`hapex.core.probe_through`; a target is often free, the cell behind
+        an obstacle in a crossed cell)."""
+        return frozenset(
+            i
+            for c in self.open_candidates()
+            for i in c.cells
+            if i != c.target and self.is_unknown(i)
+        )
 
     def placed_candidates(self) -> list[tuple[ContactCandidates, Index]]:
         """``(set, cell)`` for each set whose cells are all free but ``cell``, unknown: the
