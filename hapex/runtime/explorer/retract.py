@@ -88,13 +88,14 @@ class RetractMixin(ExplorerCore):
             here = self.rig.executor.tip_m()
             via = np.asarray(via_m, dtype=float)
             off_m = _off_line_m(here, via, np.asarray(to_m, dtype=float))
-            if off_m > VIA_OFF_LINE_M and self._precheck(via, leaving | self._stick_cells_now()).ok:
+            opened = leaving | self._stick_cells_now()
+            if off_m > VIA_OFF_LINE_M and self._precheck(via, opened).ok:
                 self.result.refusals.append(
                     f"retract via the contact's point: the stop left the tip {1000 * off_m:.1f} mm"
                     " off the way back"
                 )
                 first = await self.rig.executor.move_line(
-                    via, self.retract_speed_mps, MoveKind.RETRACT, leaving | self._stick_cells_now()
+                    via, self.retract_speed_mps, MoveKind.RETRACT, opened
                 )
                 self._backed(first, "retract")
                 self._reset_latch()
