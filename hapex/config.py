@@ -232,6 +232,10 @@ class GridConfig:
     # cells not known yet, once nothing else is left (hapex.core.probe_through; a contact on
     # such a probe is placed nowhere).
     through_probes: bool = True
+    # Whether, before the last word, every probe still possible on the final map (every
+    # direction, every launch) is made, round after round until one changes nothing
+    # (hapex.runtime.final_check). Off only to measure what it adds.
+    final_check: bool = True
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.cell_size_m) and self.cell_size_m > 0.0):

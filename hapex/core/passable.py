@@ -15,11 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hapex.core.approach import check_joint_path, planned_capsules
+from hapex.core.approach import check_joint_path
 from hapex.core.collision import CollisionScene
 from hapex.core.grid import GridSpec, Index
 from hapex.core.planners.base import path_to
-from hapex.core.probe_options import DirectionTable
+from hapex.core.probe_options import DirectionTable, pose_clear
 from hapex.core.reach import ReachMap
 
 
@@ -34,19 +34,10 @@ def passable_cells(
         q = reach.q_of(c) if reach.is_in_reach(c) else None
         if q is None:
             continue
-        if scene is not None and not _pose_clear(scene, model, np.asarray(q, dtype=float)):
+        if scene is not None and not pose_clear(scene, model, np.asarray(q, dtype=float)):
             continue
         out.add(c)
     return frozenset(out)
-
-
-def _pose_clear(scene: CollisionScene, model: object, q: np.ndarray) -> bool:
-    key = ("pose clear", q.shape, q.tobytes())
-    clear = scene.answers.get(model, key)
-    if clear is None:
-        clear = not scene.check_open(planned_capsules(model, q), ()).collides
-        scene.answers.put(model, key, clear, clear)  # clear stays clear as cells are freed
-    return bool(clear)
 
 
 def bfs_parents(

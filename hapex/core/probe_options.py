@@ -5,13 +5,15 @@ A probe of ``target`` at one direction (its :class:`ArmModel` and reach table) l
 from a known-free face neighbour in reach, or from a point outside the grid (taken as known
 free): in front of a nearest-layer cell, or, where the profile says the space over the grid is
 known free (``ProbeRule.from_above``), above a top-row cell. It is possible when the probe
-rule allows its step (:mod:`hapex.core.directions`) and the straight line passes
-:func:`check_line` against the scene with only the target open to the stick. Pure and synchronous.
+rule allows its step (:mod:`hapex.core.directions`), the arm's pose at the launch collides with
+nothing not known free (:func:`pose_clear`; an outside launch's pose likewise) and the straight
+line passes :func:`check_line` against the scene with only the target open to the stick. Pure
+and synchronous.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Collection, Iterable, Sequence
+from collections.abc import Callable, Collection, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,6 +119,18 @@ def outside_configuration(
     return np.asarray(ik.q)
 
 
+def pose_clear(scene: CollisionScene, model: object, q: np.ndarray) -> bool:
+    """Whether the arm at ``q`` (its planned capsules) collides with nothing not known free:
+    where a move may start. Kept in the scene's memo while it is sure to stand (clear stays
+    clear as cells are freed; :mod:`hapex.core.answer_memo`)."""
+    key = ("pose clear", q.shape, q.tobytes())
+    clear = scene.answers.get(model, key)
+    if clear is None:
+        clear = not scene.check_open(planned_capsules(model, q), ()).collides
+        scene.answers.put(model, key, clear, clear)
+    return bool(clear)
+
+
 # Refused probe lines already checked: (direction, target, launch) -> the cells the line
 # collided with (refused again while all of them are obstacles), or None when the scene had no
 # part in the refusal (refused for good).
@@ -152,12 +166,31 @@ def find_probe(
     """A launch for a safe probe of ``target`` at this direction: a free neighbour's index,
     None for the front point, :func:`above_launch` for the point above a top-row cell (where
     ``rule.from_above``; both outside the grid, known free; ``front=False`` leaves them out),
-    or False when there is none. ``cache`` (one per scene whose
-    obstacles only ever become free) skips lines refused before that are refused still."""
+    or False when there is none: the first of :func:`probe_launches`. ``cache`` (one per
+    scene whose obstacles only ever become free) skips lines refused before that are refused
+    still."""
+    for launch in probe_launches(table, scene, grid, free, target, rule, front, cache):
+        return launch
+    return False
+
+
+def probe_launches(
+    table: DirectionTable,
+    scene: CollisionScene | None,
+    grid: GridSpec,
+    free: Collection[Index],
+    target: Index,
+    rule: ProbeRule,
+    front: bool = True,
+    cache: RefusalCache | None = None,
+) -> Iterator[Index | None]:
+    """Every launch of a safe probe of ``target`` at this direction, as :func:`find_probe`
+    gives the first: the free face neighbours in grid order, then the front point (None) and
+    the point above (:func:`above_launch`). Checked one at a time, as asked for."""
     tag = id(table.reach)
     reach = table.reach
     if not reach.is_in_reach(target):
-        return False
+        return
     axis = table.axis
     center = np.asarray(grid.center_m(target), dtype=float)
     for n in grid.neighbours6(target):
@@ -166,14 +199,18 @@ def find_probe(
         step_m = center - np.asarray(grid.center_m(n), dtype=float)
         if not rule.allows(axis, step_m):
             continue
-        q_n = reach.q_of(n)
-        assert q_n is not None
+        q_n = np.asarray(reach.q_of(n), dtype=float)
+        if scene is not None and not pose_clear(scene, table.model, q_n):
+            # The arm cannot be there at this direction: :func:`check_line` checks the line's
+            # steps, not its start (wall-gap seed 6: a launch whose stick lay in the wall's
+            # cell counted by both oracles, BENCHMARKS 3a tenth session).
+            continue
 
         def line(q: np.ndarray = q_n) -> LineCheck:
             return check_line(table.model, scene, q, center, frozenset({target}))
 
         if _line_ok(cache, (tag, target, n), free, line):
-            return n
+            yield n
     outside: list[tuple[Index | None, np.ndarray, np.ndarray]] = []
     if front and target[2] == 0:
         outside.append((None, front_point(grid, target), np.array([1.0, 0.0, 0.0])))
@@ -191,8 +228,7 @@ def find_probe(
             return check_line(table.model, scene, q, center, frozenset({target}))
 
         if _line_ok(cache, (tag, target, launch), free, outside_line):
-            return launch
-    return False
+            yield launch
 
 
 def probeable_cells(

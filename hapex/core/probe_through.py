@@ -67,7 +67,7 @@ import numpy as np
 from hapex.core.approach import check_line
 from hapex.core.collision import CollisionScene
 from hapex.core.grid import GridSpec, Index
-from hapex.core.probe_options import DirectionTable, ProbeRule
+from hapex.core.probe_options import DirectionTable, ProbeRule, pose_clear
 
 #: What a contact on a through probe tells the map when its stick at rest overlaps no opened cell.
 AMBIGUOUS = "contact on a probe whose stick crossed cells not known yet: not placed"
@@ -222,10 +222,10 @@ def find_probe_through(
     key: int,
     cache: ThroughCache | None = None,
 ) -> tuple[Index, frozenset[Index]] | None:
-    """A launch (a known-free face neighbour) and the unknown cells its stick crosses for a
-    through probe of ``target`` at this direction; None if there is none. ``key`` names the
-    direction in ``cache``. A cached through set is used again only while all its cells are
-    still unknown."""
+    """A launch (a known-free face neighbour, its pose clear) and the unknown cells its stick
+    crosses for a through probe of ``target`` at this direction; None if there is none.
+    ``key`` names the direction in ``cache``. A cached through set is used again only while
+    all its cells are still unknown."""
     reach = table.reach
     if not reach.is_in_reach(target):
         return None
@@ -235,6 +235,9 @@ def find_probe_through(
             continue
         if not rule.allows(table.axis, center - np.asarray(grid.center_m(n), dtype=float)):
             continue
+        q_n = np.asarray(reach.q_of(n), dtype=float)
+        if scene is not None and not pose_clear(scene, table.model, q_n):
+            continue  # the arm cannot be there (as for any probe: find_probe)
         ck = (key, target, n)
         if cache is not None and ck in cache:
             got = cache[ck]
@@ -242,8 +245,6 @@ def find_probe_through(
                 continue
             if all(c in unknown for c in got):
                 return n, got
-        q_n = reach.q_of(n)
-        assert q_n is not None
         cells = through_cells(table, scene, q_n, center, target, unknown)
         if cells is not None:
             # Only a found set is kept: a refusal may not hold once more is known (a cell

@@ -46,6 +46,11 @@ def run_summary(
         "candidates_placed_later": r.candidates_placed_later,
         "candidate_sets_open": len(explorer.map.open_candidates()),
         "through_unplaced": r.through_unplaced,
+        # The last check before the last word (hapex.runtime.final_check): probes still
+        # possible on the final map, the cells they classified, its simulated time.
+        "final_possible": r.final_possible,
+        "final_learned": r.final_learned,
+        "final_time_s": r.final_time_s,
         # Cells held free that the stick touched something in during a transit (each in
         # map.json and the journal with what it was and why: hapex.runtime.transit_touch).
         "corrections": len(explorer.map.corrections()),

@@ -26,10 +26,15 @@ The loop, on the shared map:
    (:func:`hapex.runtime.direction_order.next_through`); after each such group, back to 1
    (what it learned may open ordinary probes).
 
+5. Then the last check (:mod:`hapex.runtime.final_check`, ``[grid] final_check``): every
+   probe still possible on the final map, at every direction from every launch, is made,
+   round after round until one changes nothing.
+
 Only then does a cell get its final not-reached state: out of reach (no direction reaches it),
 or blocked (no direction gives a safe probe with all that is known at the end, not even a
-through probe; ``enclosed`` when walled in). The probe rule is the profile's unless one is
-given; with a single direction this is the explorer's single run under that rule.
+through probe, or the one it gives could not be made; ``enclosed`` when walled in). The
+probe rule is the profile's unless one is given; with a single direction this is the
+explorer's single run under that rule.
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ from hapex.core.probe_through import ThroughCache
 from hapex.core.reach import ReachMap
 from hapex.runtime.direction_order import Choice, next_direction, next_through
 from hapex.runtime.explorer import Explorer, ExploreResult, Observer
+from hapex.runtime.final_check import FinalCheck, final_check
 from hapex.runtime.inside_turn import leave_turning, turn_inside_towards
 from hapex.runtime.offload import off_loop
 from hapex.runtime.probe_left import probe_what_is_left
@@ -153,6 +159,36 @@ async def explore_passes(
 
         return turn
 
+    async def to_direction(k: int) -> Explorer | None:
+        """The explorer of a group at direction ``k`` (the rig turned to it): on from where
+        the tip is when the last group's was ``k`` too (what it learned opened more probes
+        there), without leaving the grid and entering it again; else the tip out of the grid
+        first (turning inside it when no path at this direction leads out). None when it
+        could not leave."""
+        nonlocal explorer
+        inside = explorer is not None and explorer.current is not None
+        stay = inside and k == current
+        if inside and not stay and explorer is not None and not await explorer.leave_grid():
+            assert current is not None
+            out, via = await leave_turning(explorer, tables, current, orient, make_explorer)
+            if via is not None:
+                results.append(via)
+            if not out:
+                explorer.result.refusals.append("could not leave the grid to turn the tool")
+                return None
+        use_orientation(rig, passes[k].model)
+        last = explorer
+        explorer = make_explorer(k)
+        if stay and last is not None:
+            explorer.current = last.current
+            if hasattr(last, "_last_moved"):
+                explorer._last_moved = last._last_moved  # the way back off a force at rest
+        explorer.announce_pass_done = False
+        explorer.enter_mid_face = results != []
+        explorer.status.phase = f"direction {k + 1} of {len(passes)}"
+        on_explorer(explorer)
+        return explorer
+
     # The through probes (the stick let through unknown cells) come only once no direction
     # has an ordinary probe left, one group at a time: what each teaches may open ordinary
     # probes again.
@@ -178,31 +214,11 @@ async def explore_passes(
                 k, cross = found[0], (found[1], found[2])
         if k is None:
             break
-        inside = explorer is not None and explorer.current is not None
-        # The same direction again (what its group learned opened more probes there): on from
-        # where the tip is, without leaving the grid and entering it again.
-        stay = inside and k == current
-        if inside and not stay and explorer is not None and not await explorer.leave_grid():
-            assert current is not None
-            out, via = await leave_turning(explorer, tables, current, orient, make_explorer)
-            if via is not None:
-                results.append(via)
-            if not out:
-                explorer.result.refusals.append("could not leave the grid to turn the tool")
-                break
         p = passes[k]
-        use_orientation(rig, p.model)
+        if await to_direction(k) is None:
+            break
         before = cells.unknown_count
-        last = explorer
-        explorer = make_explorer(k)
-        if stay and last is not None:
-            explorer.current = last.current
-            if hasattr(last, "_last_moved"):
-                explorer._last_moved = last._last_moved  # the way back off a force at rest
-        explorer.announce_pass_done = False
-        explorer.enter_mid_face = results != []
-        explorer.status.phase = f"direction {k + 1} of {len(passes)}"
-        on_explorer(explorer)
+        assert explorer is not None
         try:
             if through:
                 explorer.status.phase += ", through probes"
@@ -230,6 +246,29 @@ async def explore_passes(
                 through_exhausted[k] = (version, cross[1])
             else:
                 exhausted[k] = version
+    if explorer is not None and rig.profile.grid.final_check:
+        # Every probe still possible on the final map, made (hapex.runtime.final_check).
+        checked: list[Explorer] = []
+
+        async def to_direction_final(k: int) -> Explorer | None:
+            nonlocal current
+            got = await to_direction(k)
+            if got is not None:
+                current = k
+                checked.append(got)
+            return got
+
+        fc = FinalCheck(
+            rig, grid, tables, cells, rule, cache, to_direction_final,
+            turn_towards,
+        )  # fmt: skip
+        t0 = rig.clock.now_s()
+        possible, learned = await final_check(fc)
+        results.extend(ex.result for ex in checked)
+        if checked:
+            checked[-1].result.final_possible += possible
+            checked[-1].result.final_learned += learned
+            checked[-1].result.final_time_s += rig.clock.now_s() - t0
     if explorer is None:
         # Nothing could be probed at all: still give every cell its state.
         explorer = group_explorer(passes[0].reach, frozenset())

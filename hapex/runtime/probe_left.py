@@ -111,7 +111,7 @@ async def probe_what_is_left(
             # near face that has one.
             stuck = cur is None or explorer.passable_path(cur, launch) is None
             turned = False
-            if stuck and not await _reenter_towards(explorer, launch):
+            if stuck and not await reenter_towards(explorer, launch):
                 version = cells.grid.cell_count - cells.unknown_count
                 if turn is None or memo.get((t, launch)) == version:
                     continue
@@ -146,7 +146,7 @@ def _suspect(cells: ExplorationMap, unplaced: set[Index]) -> frozenset[Index]:
     return cells.candidate_cells() | frozenset(c for c in unplaced if cells.is_unknown(c))
 
 
-async def _reenter_towards(explorer: Explorer, launch: Index) -> bool:
+async def reenter_towards(explorer: Explorer, launch: Index) -> bool:
     """Leave the grid and enter it again at the nearest-layer cell with the shortest path of
     cells passable at this direction to ``launch``; False if there is none or it fails."""
     entries: list[tuple[int, Index]] = []

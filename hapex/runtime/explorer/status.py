@@ -49,6 +49,11 @@ class ExploreResult:
     through_candidate_sets: int = 0
     through_unplaced: int = 0
     candidates_placed_later: int = 0
+    # The last check before the last word (hapex.runtime.final_check): probes still possible
+    # on the final map it found (each round's), the cells they classified, its simulated time.
+    final_possible: int = 0
+    final_learned: int = 0
+    final_time_s: float = 0.0
     max_overtravel_m: float = 0.0
     contact_records: list[ContactFigures] = field(default_factory=list)
     deferred_retries: int = 0
