@@ -11,13 +11,13 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Collection, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from hapex.core.approach import check_joint_path
 from hapex.core.collision import CollisionScene
 from hapex.core.grid import GridSpec, Index
+from hapex.core.pivot_turn import LEG_COUNTS, pivot_legs
 from hapex.core.planners.base import path_to
 from hapex.core.probe_options import DirectionTable, pose_clear
 from hapex.core.reach import ReachMap
@@ -77,11 +77,15 @@ class InsideTurn:
     at the cell ``turn_at``: ``face_path`` from a near-face cell to ``turn_at`` is passable at
     ``via``, ``own_path`` from the anchor (a launch to get to, or the cell the tip is in) to
     ``turn_at`` is passable at the probe's direction, and the turn (the straight joint path
-    between the two reach-table poses there) is clear of everything not known free."""
+    between the two reach-table poses there, or else a pivot about the tip through ``legs``)
+    is clear of everything not known free."""
 
     via: int
     face_path: tuple[Index, ...]
     own_path: tuple[Index, ...]
+    # The poses of the turn from ``via``'s reach-table pose at ``turn_at`` to the probe's
+    # direction's (the last): that one pose alone, or a pivot's (:mod:`hapex.core.pivot_turn`).
+    legs: tuple[np.ndarray, ...] = field(default=(), compare=False)
 
     @property
     def turn_at(self) -> Index:
@@ -117,7 +121,8 @@ def plan_inside_turn(
             cost = len(face) + len(own)
             if best is not None and (cost, j) >= best[:2]:
                 continue
-            if not check_joint_path(tk.model, scene, q_j, q_k).ok:
+            legs = pivot_legs(tk.model, scene, q_j, q_k, grid.center_m(x), (1, *LEG_COUNTS))
+            if legs is None:
                 continue
-            best = (cost, j, InsideTurn(j, face, own))
+            best = (cost, j, InsideTurn(j, face, own, legs))
     return None if best is None else best[2]

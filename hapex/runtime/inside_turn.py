@@ -10,12 +10,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
+import numpy as np
+
 from hapex.core.approach import check_joint_path
 from hapex.core.grid import CellState, Index
 from hapex.core.passable import plan_inside_turn
 from hapex.core.planners.base import Step
 from hapex.core.probe_options import DirectionTable
 from hapex.runtime.explorer import Explorer, ExploreResult
+from hapex.runtime.probe_left import enter_free_turning
 
 
 async def turn_inside_towards(
@@ -39,9 +42,9 @@ async def turn_inside_towards(
         return False, None
     orient(plan.via)
     via = make_explorer(plan.via)
-    turned = await via.enter_free(plan.face_path[0])
+    turned = await enter_free_turning(via, [plan.face_path[0]])
     turned = turned and await _travel(via, plan.face_path)
-    turned = turned and await _turn(via, tables[k], plan.turn_at)
+    turned = turned and await _turn(via, tables[k], plan.turn_at, plan.legs)
     if not turned and via.current is not None:
         await via.leave_grid()
     orient(k)
@@ -68,7 +71,10 @@ async def leave_turning(
         return False, None
     if not await _travel(explorer, plan.own_path):
         return False, None
-    if not await _turn(explorer, tables[plan.via], plan.turn_at):
+    q_via = tables[plan.via].reach.q_of(plan.turn_at)
+    assert q_via is not None
+    back = (*reversed(plan.legs[:-1]), q_via)  # the same turn, the other way
+    if not await _turn(explorer, tables[plan.via], plan.turn_at, back):
         return False, None
     orient(plan.via)
     via = make_explorer(plan.via)
@@ -85,27 +91,49 @@ async def _travel(ex: Explorer, path: tuple[Index, ...]) -> bool:
     return await ex._transit_to(Step(path[-1], path))
 
 
-async def _turn(ex: Explorer, to: DirectionTable, cell: Index) -> bool:
-    """Turn the tool, its tip in ``cell``, to the reach-table pose of direction ``to`` there;
-    False (the arm back where it was when it could not finish) if refused or stopped."""
+async def _turn(
+    ex: Explorer, to: DirectionTable, cell: Index, legs: Sequence[np.ndarray] = ()
+) -> bool:
+    """Turn the tool, its tip in ``cell``, to the reach-table pose of direction ``to`` there,
+    through the poses ``legs`` (a pivot about the tip, :mod:`hapex.core.pivot_turn`; that
+    pose last) when given; False (the arm back where it was when it could not finish) if
+    refused or stopped."""
     rig = ex.rig
     q_to = to.reach.q_of(cell)
     assert q_to is not None
-    q_now = rig.executor.measured_q()
-    chk = check_joint_path(rig.model, rig.scene, q_now, q_to)
-    if not chk.ok:
-        ex.result.refusals.append(f"turn inside the grid at {cell}: {chk.detail}")
-        return False
-    ex._reset_latch()
-    out = await ex._joint_move(q_to)
-    ex._check_abort(out)
-    if out.reached:
-        return True
-    why = f"{out.stop.reason.value} {out.stop.detail}" if out.stop else ""
-    ex.result.refusals.append(f"turn inside the grid at {cell} stopped: {why}")
-    if out.contact is None:
-        # Back the way it came (a straight joint move back from where the step ahead stopped
-        # it was stopped at once as well, and the tip was left part-way through the turn, out
-        # of the cell the run took it to be in: seen overhang 4x3x4, shelf d2-3).
-        await ex._joint_back(out, q_now)
-    return False
+    q_start = rig.executor.measured_q()
+    done: list[np.ndarray] = [q_start]
+    for q_leg in legs or (q_to,):
+        q_now = rig.executor.measured_q()
+        chk = check_joint_path(rig.model, rig.scene, q_now, q_leg)
+        if not chk.ok:
+            ex.result.refusals.append(f"turn inside the grid at {cell}: {chk.detail}")
+            await _legs_back(ex, done)
+            return False
+        ex._reset_latch()
+        out = await ex._joint_move(q_leg)
+        ex._check_abort(out)
+        if not out.reached:
+            why = f"{out.stop.reason.value} {out.stop.detail}" if out.stop else ""
+            ex.result.refusals.append(f"turn inside the grid at {cell} stopped: {why}")
+            if out.contact is None:
+                # Back the way it came (a straight joint move back from where the step ahead
+                # stopped it was stopped at once as well, and the tip was left part-way through
+                # the turn, out of the cell the run took it to be in: seen overhang 4x3x4,
+                # shelf d2-3).
+                await ex._joint_back(out, q_now)
+                await _legs_back(ex, done)
+            return False
+        done.append(np.asarray(q_leg, dtype=float))
+    return True
+
+
+async def _legs_back(ex: Explorer, done: list[np.ndarray]) -> None:
+    """Back through the poses of a pivot's legs made (``done``, from where the turn began) to
+    where it began: each leg's joint path, checked before it was made, the other way."""
+    for q in reversed(done[:-1]):
+        ex._reset_latch()
+        out = await ex._joint_move(q)
+        ex._check_abort(out)
+        if not out.reached:
+            return

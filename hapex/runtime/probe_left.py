@@ -159,12 +159,17 @@ async def reenter_towards(explorer: Explorer, launch: Index) -> bool:
         return False
     if explorer.current is not None and not await explorer.leave_grid():
         return False
+    return await enter_free_turning(explorer, [e for _n, e in sorted(entries)])
+
+
+async def enter_free_turning(explorer: Explorer, entries: list[Index]) -> bool:
+    """From outside the grid into the first of the known-free near-face cells ``entries`` that
+    takes it: direct turns to the front of each first; turns through another direction's pose
+    (:meth:`EntryMixin._turn_via`) only where none has one."""
     for via in (False, True) if explorer.turn_via else (False,):
-        # Direct turns at every entry first; turns through another direction's pose only
-        # where none has one.
         explorer.turn_via_now = via
         try:
-            for _n, e in sorted(entries):
+            for e in entries:
                 if await explorer.enter_free(e):
                     return True
         finally:
