@@ -5,13 +5,12 @@ the oracles alike."""
 from __future__ import annotations
 
 import numpy as np
-from obstacle_family import drawn_world
+from obstacle_family import drawn_world, measure
 from simrig import model, profile
-from test_directions import direction_pass, direction_pass_or_none, explore_by_direction
-from test_obstacle_worlds import profile_directions, world_rule
+from test_directions import direction_pass
+from test_obstacle_worlds import world_rule
 
-from hapex.core.grid import CellState
-from hapex.core.oracle import learnable, oracle, truth_occupied, truth_scene
+from hapex.core.oracle import truth_occupied, truth_scene
 from hapex.core.probe_options import find_probe, pose_clear
 
 
@@ -52,17 +51,8 @@ def test_probes_still_possible_at_the_end_are_made() -> None:
     to the front was refused. The last check before the last word (hapex.runtime.final_check)
     takes the tip out of the grid first and makes it: every cell the learnable oracle lists is
     classified, nothing against the truth."""
-    fw = drawn_world("pillars", 6)
-    g, world, rule = fw.grid, fw.world, world_rule()
-    dirs = [d for d in profile_directions() if direction_pass_or_none(g, d) is not None]
-    cells, _at, _path = explore_by_direction(world, g, dirs, rule)
-    for c in [(0, 0, 0), (0, 1, 0), (0, 2, 0)]:
-        assert cells.state(c) in (CellState.FREE, CellState.OCCUPIED), c
-    prof = profile()
-    tables = [direction_pass(g, d).table for d in dirs]
-    body = (prof.body.min_m, prof.body.max_m, model().body_exempt_capsules())
-    truth = oracle(g, world, tables, rule, *body)
-    learn = learnable(g, world, tables, rule, *body, through=prof.grid.through_probes)
-    _share, missed = truth.completeness(cells)
-    assert [i for i in missed if i in learn.probeable] == []
-    assert truth.against_truth(cells) == []
+    r = measure(drawn_world("pillars", 6))
+    assert not {(0, 0, 0), (0, 1, 0), (0, 2, 0)} & set(r["missed"])
+    assert r["missed_learnable"] == []
+    assert r["against_truth"] == []
+    assert r["arm_contacts"] == 0

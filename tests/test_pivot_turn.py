@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
-from obstacle_family import drawn_world
+from obstacle_family import drawn_world, measure
 from simrig import model, profile
-from test_directions import direction_pass, direction_pass_or_none, explore_by_direction
-from test_obstacle_worlds import profile_directions, world_rule
+from test_directions import direction_pass
 
 from hapex.core.approach import check_joint_path
-from hapex.core.grid import CellState
-from hapex.core.oracle import learnable, oracle, truth_occupied, truth_scene
+from hapex.core.oracle import truth_occupied, truth_scene
 from hapex.core.pivot_turn import pivot_legs
-from hapex.sim.audit import arm_world_contacts
 
 
 def test_a_turn_refused_as_one_joint_move_pivots_about_the_tip() -> None:
@@ -52,17 +49,8 @@ def test_a_launch_reached_only_by_a_pivot_is_probed_from() -> None:
     move that turn was refused (the stick into a leg), and the entry at (15, 30) needed a turn
     through another direction's pose in front of the grid. Now the run classifies it, every
     cell the learnable oracle lists, nothing against the truth."""
-    fw = drawn_world("table", 7)
-    g, world, rule = fw.grid, fw.world, world_rule()
-    dirs = [d for d in profile_directions() if direction_pass_or_none(g, d) is not None]
-    cells, _at, path = explore_by_direction(world, g, dirs, rule)
-    assert cells.state((3, 1, 2)) in (CellState.FREE, CellState.OCCUPIED)
-    prof = profile()
-    tables = [direction_pass(g, d).table for d in dirs]
-    body = (prof.body.min_m, prof.body.max_m, model().body_exempt_capsules())
-    truth = oracle(g, world, tables, rule, *body)
-    learn = learnable(g, world, tables, rule, *body, through=prof.grid.through_probes)
-    _share, missed = truth.completeness(cells)
-    assert [i for i in missed if i in learn.probeable] == []
-    assert truth.against_truth(cells) == []
-    assert arm_world_contacts(model(), path, world, every=5) == []
+    r = measure(drawn_world("table", 7))
+    assert (3, 1, 2) not in r["missed"]
+    assert r["missed_learnable"] == []
+    assert r["against_truth"] == []
+    assert r["arm_contacts"] == 0
