@@ -9,8 +9,10 @@ of the grid first for one from outside, into the grid again (or the tool turned 
 one from a launch no path at that direction leads to. Nothing from an older map decides: the
 refusal cache holds a line refused only while every cell it was refused on is still an
 obstacle (the map's later knowledge only frees cells), and a probe made and refused here is
-asked again once the map has changed. The round repeats until one changes nothing; what is left
-then had no probe, or a probe that could not be made (its refusal is in the result).
+asked again once the map has changed. The round repeats until one changes nothing; when the
+check classified a cell, the groups go on (what it learned may open more, through probes too),
+and the check comes again when they are done. What is left then had no probe, or a probe that
+could not be made (its refusal is in the result).
 
 The groups before it make almost every probe this finds (the cost, BENCHMARKS 3a tenth
 session); what it adds is the probes the groups' own ways leave out: a launch the planner and

@@ -27,8 +27,8 @@ The loop, on the shared map:
    (what it learned may open ordinary probes).
 
 5. Then the last check (:mod:`hapex.runtime.final_check`, ``[grid] final_check``): every
-   probe still possible on the final map, at every direction from every launch, is made,
-   round after round until one changes nothing.
+   probe still possible on the map, at every direction from every launch, is made, round
+   after round until one changes nothing; when it classified a cell, back to 1.
 
 Only then does a cell get its final not-reached state: out of reach (no direction reaches it),
 or blocked (no direction gives a safe probe with all that is known at the end, not even a
@@ -51,7 +51,7 @@ from hapex.core.probe_through import ThroughCache
 from hapex.core.reach import ReachMap
 from hapex.runtime.direction_order import Choice, next_direction, next_through
 from hapex.runtime.explorer import Explorer, ExploreResult, Observer
-from hapex.runtime.final_check import FinalCheck, final_check
+from hapex.runtime.final_check import FinalCheck, final_check, revision
 from hapex.runtime.inside_turn import leave_turning, turn_inside_towards
 from hapex.runtime.offload import off_loop
 from hapex.runtime.probe_left import probe_what_is_left
@@ -197,6 +197,38 @@ async def explore_passes(
     through_cache: ThroughCache = {}
     through_exhausted: dict[int, tuple[int, int]] = {}
     suspect: set[Index] = set()
+    final_at = -1  # the map's revision when the last check last ran
+
+    async def final_round() -> bool:
+        """The last check (:mod:`hapex.runtime.final_check`) once the groups have nothing left
+        (not again while the map is the same); True when it classified a cell: the groups
+        then go on, since what it learned may open more."""
+        nonlocal final_at, current
+        if explorer is None or not rig.profile.grid.final_check or revision(cells) == final_at:
+            return False
+        checked: list[Explorer] = []
+
+        async def to_direction_final(k: int) -> Explorer | None:
+            nonlocal current
+            got = await to_direction(k)
+            if got is not None:
+                current = k
+                checked.append(got)
+            return got
+
+        fc = FinalCheck(
+            rig, grid, tables, cells, rule, cache, to_direction_final, turn_towards,
+        )  # fmt: skip
+        t0 = rig.clock.now_s()
+        possible, learned = await final_check(fc)
+        final_at = revision(cells)
+        results.extend(ex.result for ex in checked)
+        if checked:
+            checked[-1].result.final_possible += possible
+            checked[-1].result.final_learned += learned
+            checked[-1].result.final_time_s += rig.clock.now_s() - t0
+        return learned > 0
+
     for _group in range(max_groups):
         # Up to seconds of planning with the arm at rest: off the loop on the real clock.
         q_now = rig.executor.measured_q()  # on the loop: planning threads never read the arm
@@ -213,6 +245,8 @@ async def explore_passes(
             if found is not None:
                 k, cross = found[0], (found[1], found[2])
         if k is None:
+            if await final_round():
+                continue
             break
         p = passes[k]
         if await to_direction(k) is None:
@@ -246,29 +280,6 @@ async def explore_passes(
                 through_exhausted[k] = (version, cross[1])
             else:
                 exhausted[k] = version
-    if explorer is not None and rig.profile.grid.final_check:
-        # Every probe still possible on the final map, made (hapex.runtime.final_check).
-        checked: list[Explorer] = []
-
-        async def to_direction_final(k: int) -> Explorer | None:
-            nonlocal current
-            got = await to_direction(k)
-            if got is not None:
-                current = k
-                checked.append(got)
-            return got
-
-        fc = FinalCheck(
-            rig, grid, tables, cells, rule, cache, to_direction_final,
-            turn_towards,
-        )  # fmt: skip
-        t0 = rig.clock.now_s()
-        possible, learned = await final_check(fc)
-        results.extend(ex.result for ex in checked)
-        if checked:
-            checked[-1].result.final_possible += possible
-            checked[-1].result.final_learned += learned
-            checked[-1].result.final_time_s += rig.clock.now_s() - t0
     if explorer is None:
         # Nothing could be probed at all: still give every cell its state.
         explorer = group_explorer(passes[0].reach, frozenset())
