@@ -41,6 +41,10 @@ class MotionConfig:
     # Joint compliance, rad/Nm (zeros: stiff): the joints read are corrected by the deflection
     # under the tool's weight, which the encoders do not see (hapex.core.tool_load).
     joint_compliance_rad_per_nm: tuple[float, ...] = (0.0,) * 6
+    # A transit or a retract slows to the probe's entry speed where its stick passes within
+    # half a cell (less the stick's radius) of a cell not known free: a real obstacle's sliver
+    # may reach that far into a cell held free (hapex.core.swept_clearance).
+    slow_near_unknown: bool = True
 
     def __post_init__(self) -> None:
         c = self.joint_compliance_rad_per_nm

@@ -89,6 +89,11 @@ KEY_DOCS: dict[tuple[str, str], str] = {
     ),
     ("motion", "probe_speed_mps"): "speed into unknown cells, m/s (at most 0.20)",
     ("motion", "transit_speed_mps"): "speed through known-free space, m/s (at most 0.20)",
+    ("motion", "slow_near_unknown"): (
+        "true: a transit or retract slows to the probe's entry speed where the stick passes"
+        " within half a cell of a cell not known free (a real obstacle's sliver may reach that"
+        " far into a cell held free)"
+    ),
     ("motion", "max_accel_mps2"): "Cartesian acceleration, m/s^2 (at most 0.64)",
     ("motion", "max_jerk_mps3"): "Cartesian jerk, m/s^3",
     ("motion", "control_period_s"): "the control loop's period: a whole number of 10 ms",

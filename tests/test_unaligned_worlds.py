@@ -31,7 +31,40 @@ def test_a_stick_pressed_sideways_after_its_retract_eases_off_across_its_axis(
     free) for 3 s before the force crossed the threshold; the retract and the back-off along
     the probe line kept it on the edge, and the run stopped, exit 4 "force still above
     threshold after retract". Now it eases off the way the force pushes the stick, and the
-    run ends."""
+    run ends. (Transits at full speed beside cells not known free, as before the slow-down
+    near them: the path that met the corner.)"""
+    from dataclasses import replace
+
+    from hapex.config import load_profile
+
+    world = tmp_path / "wall.toml"
+    world.write_text(WALL_AND_POST)
+    sim = load_profile("sim")
+    full_speed = replace(sim, motion=replace(sim.motion, slow_near_unknown=False))
+    run = explore(
+        grid=(6, 6, 4),
+        world=str(world),
+        profile=full_speed,
+        fast=True,
+        yes=True,
+        record=False,
+        out=tmp_path / "r",
+    )
+    s = run.summary
+    assert s["exit_code"] == 0 and s["stopped"] is None, s["stopped"]
+    assert s["cells"]["unknown"] == 0
+    details = json.loads((tmp_path / "r" / "summary.json").read_text())["refusal_details"]
+    assert any(d.startswith("eased sideways") for d in details), details
+    assert s["arm_world_contacts"] == 0
+
+
+def test_a_stick_resting_lightly_on_a_sliver_at_a_re_tare_eases_off_it(tmp_path: Path) -> None:
+    """The same world with transits slowed near cells not known free: a probe held the cell
+    (1, 1, 2) free with its tip at the centre, 5 mm from the wall's face, the stick's capsule
+    0.9 mm into the wall (under 2 N: a graze the thresholds cannot feel). The re-tare before the
+    next probe read 1.24 N the weight does not explain and stopped the run, exit 4
+    "sensor_fault: ... is the stick touching something?". Now the stick eases off the way that
+    reading pushes it, the tare is taken where the reading is explained, and the run ends."""
     world = tmp_path / "wall.toml"
     world.write_text(WALL_AND_POST)
     run = explore(
@@ -41,5 +74,61 @@ def test_a_stick_pressed_sideways_after_its_retract_eases_off_across_its_axis(
     assert s["exit_code"] == 0 and s["stopped"] is None, s["stopped"]
     assert s["cells"]["unknown"] == 0
     details = json.loads((tmp_path / "r" / "summary.json").read_text())["refusal_details"]
-    assert any(d.startswith("eased sideways") for d in details), details
+    assert any("off a light touch found at rest" in d for d in details), details
     assert s["arm_world_contacts"] == 0
+
+
+def test_a_stick_resting_on_a_top_is_not_backed_off_down_into_it() -> None:
+    """Box family seed 21 (the probe engineer's trace): a probe passed 0.8 mm into a box's top
+    unfelt, a later short move touched it, and the retract ended with the tip still resting on
+    the top; the back-off went on along the retract's line, which sloped down, and its steps
+    pressed the tip into the top (9 N) until the retract's force limit stopped the run. A
+    back-off never steps against the force's push: here it eases the tip up off the top."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from hapex.core.grid import CellState
+    from hapex.core.map import ExplorationMap
+    from hapex.core.world import Box, World
+    from hapex.runtime.motion import MoveKind
+    from hapex.runtime.probe_directions import DirectionalProber
+    from tests.probe_helpers import probe_passes
+    from tests.simrig import grid, make_rig
+
+    shape = (6, 6, 4)
+    g = grid(shape)
+    target, launch = (2, 1, 2), (2, 2, 2)  # the cell with the box's top, the one above it
+    lo = np.asarray(g.center_m(target)) - g.cell_size_m / 2
+    top_m = float(lo[2]) + 0.04  # the top 1 cm under the cell's upper face
+    world = World("top", (Box((lo[0], lo[1], lo[2] - 0.3), (lo[0] + 0.06, lo[1] + 0.06, top_m)),))
+    rig, clock = make_rig(world, g)
+    dp = DirectionalProber(rig, g, probe_passes(shape), ExplorationMap(g))
+    pr = next(p for p in dp.probers if p.rule_allows(launch, target) and launch in p.in_reach)
+    for c in g.indices():
+        if c != target:
+            pr.classify(c, CellState.FREE)
+
+    async def body():  # type: ignore[no-untyped-def]
+        async with rig:
+            from hapex.runtime.passes import use_orientation
+
+            use_orientation(rig, pr.model)
+            await pr.get_ready()
+            assert await pr._go_to_cell(launch), pr.result.refusals[-5:]
+            out = await pr._line(
+                pr.center(target), pr.probe_speed_mps, MoveKind.PROBE, frozenset({target})
+            )
+            pressed_at = rig.executor.tip_m()
+            pressed = rig.monitor.over_threshold
+            # The way a retract came, sloping down across the top (its line, reversed).
+            way = SimpleNamespace(start_m=pressed_at, target_m=pressed_at + [0.01, 0.0, -0.01])
+            leaving = frozenset({target})
+            ok = await pr._back_off(way, leaving) or await pr._ease_sideways(leaving)
+            return out, pressed, pressed_at, ok, rig.executor.tip_m()
+
+    out, pressed, pressed_at, ok, end = clock.run(body())
+    assert out.contact is not None and pressed, "the probe must end pressed on the top"
+    assert ok and not rig.monitor.over_threshold
+    assert end[2] > pressed_at[2]  # up off the top, never down into it
+    assert any("eased" in r for r in pr.result.refusals)

@@ -27,3 +27,15 @@ def lateral_push_base(
     push = R @ (LEVER @ np.array([f[0], f[1], 0.0]))
     n = float(np.linalg.norm(push))
     return push / n if n > min_n else None
+
+
+def push_base(
+    R_base_sensor: np.ndarray, reading_n: Sequence[float] | np.ndarray, min_n: float = 1e-6
+) -> np.ndarray | None:
+    """The unit vector (base frame) of the whole push the world gives the stick, its lateral
+    part read through the lever and its axial part as read; None when the reading is zero. A
+    step against it presses the stick further into what it rests on."""
+    R = np.asarray(R_base_sensor, dtype=float)
+    push = R @ (LEVER @ np.asarray(reading_n, dtype=float)[:3])
+    n = float(np.linalg.norm(push))
+    return push / n if n > min_n else None

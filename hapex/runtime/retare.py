@@ -12,14 +12,19 @@ again.
 
 A re-tare is checked against physics first: the reading at rest may change by that predicted
 amount plus ``MARGIN_N``. A bigger change means the stick is touching something or the sensor
-is "confused" (a false force at rest): the offset is not taken, a sensor-fault stop is latched
-instead. With a calibration file the weight model already follows the orientation, and nothing
-is done.
+is "confused" (a false force at rest): the offset is not taken. The caller may first try to
+ease the stick off what it touches (``ease``: a graze of under a millimetre reads under the
+2 N threshold, so a probe can hold a cell free with the stick resting on a sliver of a real
+obstacle a millimetre inside it: the unaligned wall, the run stopped here); if the reading at
+rest is then what the weight explains, the tare is taken there. Otherwise a sensor-fault stop
+is latched. With a calibration file the weight model already follows the orientation, and
+nothing is done.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -45,6 +50,13 @@ class TareRecord:
     predicted_change_n: float
     lateral_bias_before_n: float
     offset_n: tuple[float, float, float]
+    eased: bool = False  # the stick was eased off a light touch first (it moved)
+
+
+#: Eases the stick off what it touches at rest, given the unexplained reading (sensor frame,
+#: N) and a check that waits at rest and says whether the reading is now explained; True when
+#: it is.
+EaseFn = Callable[[np.ndarray, Callable[[], Awaitable[bool]]], Awaitable[bool]]
 
 
 def weight_change_n(rig: Rig, R_tare: np.ndarray, R_now: np.ndarray) -> float:
@@ -59,23 +71,44 @@ def turn_rad(R_a: np.ndarray, R_b: np.ndarray) -> float:
     return math.acos(max(-1.0, min(1.0, c)))
 
 
-async def retare_if_turned(rig: Rig) -> TareRecord | None:
-    """Tare again at rest if the sensor turned since the last tare; None when not needed."""
+async def _rest_mean_n(rig: Rig) -> np.ndarray | None:
+    await rig.executor.wait_until_still()
+    await rig.clock.sleep(rig.tare_s)
+    return rig.rest_mean_n()
+
+
+async def retare_if_turned(rig: Rig, ease: EaseFn | None = None) -> TareRecord | None:
+    """Tare again at rest if the sensor turned since the last tare; None when not needed (or
+    when a stop was latched instead)."""
     if rig.tare_R_sensor is None or rig.tare_offset_n is None:
         return None  # a calibration compensates the weight at every orientation
-    ex = rig.executor
     R_now = rig.sensor_rotation()
     predicted = weight_change_n(rig, rig.tare_R_sensor, R_now)
     if predicted < BIAS_LIMIT_N:
         return None
     turn = turn_rad(rig.tare_R_sensor, R_now)
-    await ex.wait_until_still()
-    await rig.clock.sleep(rig.tare_s)
-    mean = rig.rest_mean_n()
+    mean = await _rest_mean_n(rig)
     if mean is None:
         return None  # no samples: the sample-age check stops the next move
     old = np.asarray(rig.tare_offset_n)
     change = float(np.linalg.norm(mean - old))
+    eased = False
+    if change > predicted + MARGIN_N and ease is not None:
+        w = np.array([0.0, 0.0, -rig.profile.tool.stick_mass_kg * GRAVITY_MPS2])
+        residual = (mean - old) - (R_now.T @ w - rig.tare_R_sensor.T @ w)
+        latest: list[np.ndarray] = []
+
+        async def explained() -> bool:
+            m = await _rest_mean_n(rig)
+            if m is None:
+                return False
+            latest.append(m)
+            return float(np.linalg.norm(m - old)) <= predicted + MARGIN_N
+
+        eased = await ease(residual, explained)
+        if eased:
+            mean = latest[-1]
+            change = float(np.linalg.norm(mean - old))
     if change > predicted + MARGIN_N:
         rig.latch.trip(
             StopReason.SENSOR_FAULT,
@@ -87,6 +120,6 @@ async def retare_if_turned(rig: Rig) -> TareRecord | None:
         return None
     bias = float(np.hypot(mean[0] - old[0], mean[1] - old[1]))
     offset = rig.tare()
-    record = TareRecord(rig.clock.now_s(), math.degrees(turn), predicted, bias, offset)
+    record = TareRecord(rig.clock.now_s(), math.degrees(turn), predicted, bias, offset, eased)
     rig.tares.append(record)
     return record

@@ -74,6 +74,15 @@ class ProbeMixin(RetractMixin):
         lo, hi = self.grid.cell_bounds_m(cell)
         return Boundary(lo, hi, self.probe_speed_mps)
 
+    async def _retare(self, target: Index, opened: frozenset[Index]) -> bool:
+        """Tare again if the tool turned (at rest, the stick in known-free space), easing it off
+        a light touch first if it rests on one (:func:`hapex.runtime.retare.retare_if_turned`);
+        True when it was eased and the line to the target from where it now rests is refused."""
+        record = await retare_if_turned(self.rig, self.ease_off_rest)
+        if record is None or not record.eased:
+            return False
+        return not self._precheck(self.center(target), opened).ok
+
     async def _probe(self, target: Index, launch_m: np.ndarray, launch: Index | None) -> None:
         """Probe ``target`` from the free point ``launch_m`` (cell ``launch``, or outside)."""
         self.status.phase = "probe"
@@ -86,7 +95,9 @@ class ProbeMixin(RetractMixin):
         if not chk.ok:
             self._defer(target, chk.detail)
             return
-        await retare_if_turned(self.rig)  # at rest, the stick in known-free space
+        if await self._retare(target, frozenset({target})):
+            self._defer(target, "eased off a light touch at rest: the line from there is refused")
+            return
         chain: list[Index] = [target]
         passed: list[Index] = []
         decided: dict[Index, Planner] = {}
@@ -184,7 +195,9 @@ class ProbeMixin(RetractMixin):
         if not chk.ok:
             self._defer(target, chk.detail)
             return True
-        await retare_if_turned(self.rig)  # at rest, the stick in known-free space
+        if await self._retare(target, opened):
+            self._defer(target, "eased off a light touch at rest: the line from there is refused")
+            return True
         # The stick may meet something in any opened cell: it enters their bounding box no
         # faster than the speed whose stop fits the overtravel budget, as a probe enters its
         # target.

@@ -2,18 +2,23 @@
 
 from __future__ import annotations
 
+from collections.abc import Awaitable, Callable
+
 import numpy as np
 
 from hapex.core.control import StopReason
 from hapex.core.grid import Index
-from hapex.core.stick_force import lateral_push_base
+from hapex.core.stick_force import push_base
 from hapex.runtime.explorer.bookkeeping import ExplorerCore
+from hapex.runtime.explorer.near_space import near_space
 from hapex.runtime.explorer.status import ExploreAborted
 from hapex.runtime.motion import MoveKind, MoveOutcome, move_joints
 
 # How far on a retract goes, past where the move started, when the stick still presses there
 # (see RetractMixin._back_off): a third of the stick's radius a step, to 1 cm.
 BACK_OFF_STEPS_M = (0.002, 0.004, 0.007, 0.010)
+# A back-off step whose way is more than this (cosine) against the force's push goes into it.
+INTO_PUSH_COS = 0.2
 
 
 #: A retract goes back through the contact's point first when the tip rests farther than this
@@ -37,7 +42,11 @@ class RetractMixin(ExplorerCore):
         self, target_m: np.ndarray, speed: float, kind: MoveKind, open_cells=frozenset(), **kw
     ) -> MoveOutcome:  # type: ignore[no-untyped-def]
         """Every one-line move; a transit that ends on a stick contact is handled as a touch
-        (recorded, its cell corrected, backed out: :mod:`hapex.runtime.transit_touch`)."""
+        (recorded, its cell corrected, backed out: :mod:`hapex.runtime.transit_touch`). A
+        transit slows where its stick passes near cells not known free
+        (:mod:`hapex.runtime.explorer.near_space`)."""
+        if kind is MoveKind.TRANSIT and "near" not in kw:
+            kw["near"] = near_space(self)
         out = await super()._line(target_m, speed, kind, open_cells, **kw)
         # The last line move that moved (a millimetre or more; start, where it came to rest):
         # the way back off a force found at rest (ease_off).
@@ -95,12 +104,16 @@ class RetractMixin(ExplorerCore):
                     " off the way back"
                 )
                 first = await self.rig.executor.move_line(
-                    via, self.retract_speed_mps, MoveKind.RETRACT, opened
+                    via, self.retract_speed_mps, MoveKind.RETRACT, opened, near=near_space(self)
                 )
                 self._backed(first, "retract")
                 self._reset_latch()
         out = await self.rig.executor.move_line(
-            to_m, self.retract_speed_mps, MoveKind.RETRACT, leaving | self._stick_cells_now()
+            to_m,
+            self.retract_speed_mps,
+            MoveKind.RETRACT,
+            leaving | self._stick_cells_now(),
+            near=near_space(self),
         )
         self._backed(out, "retract")
         if (
@@ -148,15 +161,52 @@ class RetractMixin(ExplorerCore):
     async def _ease_sideways(self, leaving: frozenset[Index]) -> bool:
         """Still pressed after backing along the line: the stick lies against something along
         its side (it grazed an edge while moving parallel to it, so the way back keeps it on
-        the edge: a wall's top corner in a cell held free, an explore that stopped). On across
-        the stick, the way the force pushes it (:func:`hapex.core.stick_force.lateral_push_base`),
-        the same steps as :meth:`_ease_along`, each checked; False if that does not free it."""
+        the edge: a wall's top corner in a cell held free, an explore that stopped), or the way
+        back pointed into what it rests on. On the way the force pushes the stick
+        (:func:`hapex.core.stick_force.push_base`: across it for a side push, up off a box top
+        the tip rests on), the same steps as :meth:`_ease_along`, each checked; False if that
+        does not free it."""
         ex = self.rig.executor
         R = ex.model.fk_sensor(ex.measured_q())[:3, :3]
-        u = lateral_push_base(R, self.rig.monitor.last_force_n)
+        u = push_base(R, self.rig.monitor.last_force_n)
         if u is None:
             return False
         return await self._ease_along(u, leaving, "eased sideways")
+
+    async def ease_off_rest(
+        self, residual_n: np.ndarray, explained: Callable[[], Awaitable[bool]]
+    ) -> bool:
+        """A re-tare found the stick touching something at rest under the thresholds (a graze
+        of under a millimetre reads under 2 N: a probe held a cell free with the stick resting
+        on a sliver of a wall a millimetre inside it, and the re-tare before the next probe
+        stopped the run, "is the stick touching something?"). On the way the unexplained
+        reading ``residual_n`` (sensor frame) pushes the stick, the steps of
+        :meth:`_ease_along`, each checked, until ``explained()`` (the reading at rest is what
+        the stick's weight explains); False if that does not come."""
+        ex = self.rig.executor
+        u = push_base(ex.model.fk_sensor(ex.measured_q())[:3, :3], residual_n)
+        if u is None:
+            return False
+        here = ex.tip_m()
+        leaving = self._stick_cells_now()
+        for d_m in BACK_OFF_STEPS_M:
+            p = here + d_m * u
+            if not self._precheck(p, leaving).ok:
+                return False
+            self._reset_latch()
+            self.status.phase = "back off"
+            more = await ex.move_line(
+                p, self.retract_speed_mps, MoveKind.RETRACT, leaving | self._stick_cells_now()
+            )
+            self._check_abort(more)
+            if not more.reached:
+                return False
+            if await explained():
+                self.result.refusals.append(
+                    f"eased {1000 * d_m:.0f} mm off a light touch found at rest (re-tare)"
+                )
+                return True
+        return False
 
     async def _ease_along(
         self, u: np.ndarray, leaving: frozenset[Index], how: str = "backed off"
@@ -168,7 +218,14 @@ class RetractMixin(ExplorerCore):
         if n < 1e-4:
             return False
         u = u / n
-        here = self.rig.executor.tip_m()
+        ex = self.rig.executor
+        push = push_base(ex.model.fk_sensor(ex.measured_q())[:3, :3], self.rig.monitor.last_force_n)
+        if push is not None and float(u @ push) < -INTO_PUSH_COS:
+            # The way points into what the stick presses on (a retract line that slopes down
+            # onto a box top it grazed: its steps pressed the tip in, 9 N, and the run stopped
+            # on the retract's force limit): not that way.
+            return False
+        here = ex.tip_m()
         for d_m in BACK_OFF_STEPS_M:
             p = here + d_m * u
             if not self._precheck(p, leaving).ok:

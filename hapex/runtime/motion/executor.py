@@ -26,6 +26,7 @@ from hapex.runtime.contact import ContactMonitor
 from hapex.runtime.motion import stops
 from hapex.runtime.motion.late import LateSteps
 from hapex.runtime.motion.moving import moving
+from hapex.runtime.motion.near_zones import NearSpace
 from hapex.runtime.motion.outcome import (
     FINE_SETTLE_KINDS,
     ExtendFn,
@@ -364,6 +365,7 @@ class MotionExecutor:
         lookahead_m: float = 0.03,
         rotation_ref: np.ndarray | None = None,
         boundary: Boundary | None = None,
+        near: NearSpace | None = None,
     ) -> MoveOutcome:
         """Drive the tip in a straight line to ``target_m`` and return with the arm at rest
         (:func:`hapex.runtime.motion.line.move_line`). With a ``boundary`` (the unknown cell
@@ -383,6 +385,7 @@ class MotionExecutor:
                 lookahead_m=lookahead_m,
                 rotation_ref=rotation_ref,
                 boundary=boundary,
+                near=near,
             )
         self.line_path_m += out.path_length_m
         return out

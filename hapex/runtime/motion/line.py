@@ -20,6 +20,7 @@ from hapex.core.grid import Index
 from hapex.core.reference import LineReference, PathLimits
 from hapex.runtime.motion.late import LateVerdict
 from hapex.runtime.motion.late_hold import hold_or_stop
+from hapex.runtime.motion.near_zones import NearSpace, near_zones
 from hapex.runtime.motion.outcome import (
     STOPPING_POINT_CHECKED,
     ExtendFn,
@@ -50,6 +51,7 @@ class _LineState:
     open_now: frozenset[Index]
     extend: ExtendFn | None
     boundary: Boundary | None  # the unknown cell the current target heads into
+    near: NearSpace | None = None  # space not known free a transit slows near
     pending: list[np.ndarray] = field(default_factory=list)  # targets passed through by extension
     steps: int = 0
     # The next boundary crossing to measure the speed at; the previous step's tip.
@@ -68,10 +70,12 @@ async def move_line(
     lookahead_m: float = 0.03,
     rotation_ref: np.ndarray | None = None,
     boundary: Boundary | None = None,
+    near: NearSpace | None = None,
 ) -> MoveOutcome:
     """Drive the tip in a straight line to ``target_m`` and return with the arm at rest.
     With a ``boundary`` the speed is capped from just before the stick enters that cell
-    (:mod:`hapex.runtime.motion.speed_profile`)."""
+    (:mod:`hapex.runtime.motion.speed_profile`); with ``near`` (and no boundary), along the
+    stretches where the stick passes near that space (:mod:`hapex.runtime.motion.near_zones`)."""
     target = np.asarray(target_m, dtype=float)
     ex.moves_run += 1
     q = ex.measured_q()
@@ -84,7 +88,7 @@ async def move_line(
     ex.monitor.arm_for_move(retract=kind is MoveKind.RETRACT)
     contacts_before = len(ex.monitor.events)
     await ex.fresh_sample()
-    state = _LineState(target, open_cells, extend, boundary)
+    state = _LineState(target, open_cells, extend, boundary, near)
     t_start = ex.clock.now_s()
     while True:
         history_before = len(ex.latch.history)
@@ -144,7 +148,10 @@ async def _follow(
         u = u / max(float(np.linalg.norm(u)), 1e-12)
         still_in = max(0.0, float(np.dot(pending[0] - start, u)))
     plan = probe_plan(ex, q, start, state.target_m, state.boundary, still_in)
-    ref = LineReference(start, state.target_m, limits, slow=plan.zones)
+    zones = plan.zones
+    if zones is None and state.near is not None and state.boundary is None:
+        zones = near_zones(ex, q, start, state.target_m, state.near)
+    ref = LineReference(start, state.target_m, limits, slow=zones)
     if state.boundary is not None:
         outcome.boundary_caps_mps.append(plan.speed_mps)
     state.crossing = plan.entry_point_m
