@@ -85,3 +85,34 @@ def probe_passes(shape: tuple[int, int, int]) -> list:  # type: ignore[type-arg]
     from tests.simrig import grid, model, profile
 
     return direction_passes(profile(), grid(shape), model())
+
+
+def pressed_prober(world, g, shape, launch: Index, target: Index):  # type: ignore[no-untyped-def]
+    """A rig on ``world`` and the prober of its directions that may probe ``target`` from
+    ``launch``, every other cell held free (the map and the collision scene); and ``press``,
+    a coroutine that (inside ``async with rig``) brings the stick to ``launch`` and probes
+    ``target``, returning the move's outcome, where the tip came to rest and whether the
+    force is still over the thresholds there."""
+    from hapex.core.map import ExplorationMap
+    from hapex.runtime.motion import MoveKind
+    from hapex.runtime.passes import use_orientation
+    from hapex.runtime.probe_directions import DirectionalProber
+    from tests.simrig import make_rig
+
+    rig, clock = make_rig(world, g)
+    dp = DirectionalProber(rig, g, probe_passes(shape), ExplorationMap(g))
+    pr = next(p for p in dp.probers if p.rule_allows(launch, target) and launch in p.in_reach)
+    for c in g.indices():
+        if c != target:
+            pr.classify(c, CellState.FREE)
+
+    async def press():  # type: ignore[no-untyped-def]
+        use_orientation(rig, pr.model)
+        await pr.get_ready()
+        assert await pr._go_to_cell(launch), pr.result.refusals[-5:]
+        out = await pr._line(
+            pr.center(target), pr.probe_speed_mps, MoveKind.PROBE, frozenset({target})
+        )
+        return out, rig.executor.tip_m(), rig.monitor.over_threshold
+
+    return rig, clock, pr, press

@@ -213,32 +213,17 @@ def test_a_stick_left_pressed_at_rest_backs_off_the_way_it_came() -> None:
     probe came, a few millimetres in checked steps, until the force is under the thresholds."""
     import numpy as np
 
-    from hapex.core.grid import CellState
-    from hapex.runtime.motion import MoveKind
+    from tests.probe_helpers import pressed_prober
 
     g = grid(SHAPE)
     target, launch = (2, 1, 2), (2, 1, 1)
     lo = np.asarray(g.center_m(target)) - g.cell_size_m / 2
     world = World("one", (Box(tuple(lo), tuple(lo + g.cell_size_m), "box"),))
-    rig, clock = make_rig(world, g)
-    dp = DirectionalProber(rig, g, passes(), ExplorationMap(g))
-    pr = next(p for p in dp.probers if p.rule_allows(launch, target) and launch in p.in_reach)
-    for c in g.indices():
-        if c != target:
-            pr.classify(c, CellState.FREE)  # the map and the collision scene
+    rig, clock, pr, press = pressed_prober(world, g, SHAPE, launch, target)
 
     async def body():  # type: ignore[no-untyped-def]
         async with rig:
-            from hapex.runtime.passes import use_orientation
-
-            use_orientation(rig, pr.model)
-            await pr.get_ready()
-            assert await pr._go_to_cell(launch), pr.result.refusals[-5:]
-            out = await pr._line(
-                pr.center(target), pr.probe_speed_mps, MoveKind.PROBE, frozenset({target})
-            )
-            pressed_at = rig.executor.tip_m()
-            pressed = rig.monitor.over_threshold
+            out, pressed_at, pressed = await press()
             ok = await pr.ease_off()
             return out, pressed, pressed_at, ok, rig.executor.tip_m()
 

@@ -88,13 +88,9 @@ def test_a_stick_resting_on_a_top_is_not_backed_off_down_into_it() -> None:
 
     import numpy as np
 
-    from hapex.core.grid import CellState
-    from hapex.core.map import ExplorationMap
     from hapex.core.world import Box, World
-    from hapex.runtime.motion import MoveKind
-    from hapex.runtime.probe_directions import DirectionalProber
-    from tests.probe_helpers import probe_passes
-    from tests.simrig import grid, make_rig
+    from tests.probe_helpers import pressed_prober
+    from tests.simrig import grid
 
     shape = (6, 6, 4)
     g = grid(shape)
@@ -102,25 +98,11 @@ def test_a_stick_resting_on_a_top_is_not_backed_off_down_into_it() -> None:
     lo = np.asarray(g.center_m(target)) - g.cell_size_m / 2
     top_m = float(lo[2]) + 0.04  # the top 1 cm under the cell's upper face
     world = World("top", (Box((lo[0], lo[1], lo[2] - 0.3), (lo[0] + 0.06, lo[1] + 0.06, top_m)),))
-    rig, clock = make_rig(world, g)
-    dp = DirectionalProber(rig, g, probe_passes(shape), ExplorationMap(g))
-    pr = next(p for p in dp.probers if p.rule_allows(launch, target) and launch in p.in_reach)
-    for c in g.indices():
-        if c != target:
-            pr.classify(c, CellState.FREE)
+    rig, clock, pr, press = pressed_prober(world, g, shape, launch, target)
 
     async def body():  # type: ignore[no-untyped-def]
         async with rig:
-            from hapex.runtime.passes import use_orientation
-
-            use_orientation(rig, pr.model)
-            await pr.get_ready()
-            assert await pr._go_to_cell(launch), pr.result.refusals[-5:]
-            out = await pr._line(
-                pr.center(target), pr.probe_speed_mps, MoveKind.PROBE, frozenset({target})
-            )
-            pressed_at = rig.executor.tip_m()
-            pressed = rig.monitor.over_threshold
+            out, pressed_at, pressed = await press()
             # The way a retract came, sloping down across the top (its line, reversed).
             way = SimpleNamespace(start_m=pressed_at, target_m=pressed_at + [0.01, 0.0, -0.01])
             leaving = frozenset({target})

@@ -187,33 +187,15 @@ class RetractMixin(ExplorerCore):
         u = push_base(ex.model.fk_sensor(ex.measured_q())[:3, :3], residual_n)
         if u is None:
             return False
-        here = ex.tip_m()
-        leaving = self._stick_cells_now()
-        for d_m in BACK_OFF_STEPS_M:
-            p = here + d_m * u
-            if not self._precheck(p, leaving).ok:
-                return False
-            self._reset_latch()
-            self.status.phase = "back off"
-            more = await ex.move_line(
-                p, self.retract_speed_mps, MoveKind.RETRACT, leaving | self._stick_cells_now()
-            )
-            self._check_abort(more)
-            if not more.reached:
-                return False
-            if await explained():
-                self.result.refusals.append(
-                    f"eased {1000 * d_m:.0f} mm off a light touch found at rest (re-tare)"
-                )
-                return True
-        return False
+        return await self._step_off(
+            u, self._stick_cells_now(), explained, "eased {mm} mm off a light touch found at rest"
+        )
 
     async def _ease_along(
         self, u: np.ndarray, leaving: frozenset[Index], how: str = "backed off"
     ) -> bool:
-        """From where the tip rests, on along ``u``, ``BACK_OFF_STEPS_M`` at most, each step
-        checked as every move is, until the force is under the thresholds; False if it is not
-        (the run stops then, as before)."""
+        """From where the tip rests, on along ``u`` (:meth:`_step_off`) until the force is
+        under the thresholds; False if it is not (the run stops then, as before)."""
         n = float(np.linalg.norm(u))
         if n < 1e-4:
             return False
@@ -225,7 +207,25 @@ class RetractMixin(ExplorerCore):
             # onto a box top it grazed: its steps pressed the tip in, 9 N, and the run stopped
             # on the retract's force limit): not that way.
             return False
-        here = ex.tip_m()
+
+        async def freed() -> bool:
+            return not self.rig.monitor.over_threshold
+
+        return await self._step_off(
+            u, leaving, freed, f"{how} {{mm}} mm: the stick pressed at rest"
+        )
+
+    async def _step_off(
+        self,
+        u: np.ndarray,
+        leaving: frozenset[Index],
+        done: Callable[[], Awaitable[bool]],
+        say: str,
+    ) -> bool:
+        """From where the tip rests, on along the unit ``u``, ``BACK_OFF_STEPS_M`` at most, each
+        step checked as every move is, until ``done()``; False if that does not come. ``say``
+        (its ``{mm}`` the distance) goes in the refusals when it does."""
+        here = self.rig.executor.tip_m()
         for d_m in BACK_OFF_STEPS_M:
             p = here + d_m * u
             if not self._precheck(p, leaving).ok:
@@ -238,8 +238,8 @@ class RetractMixin(ExplorerCore):
             self._check_abort(more)
             if not more.reached:
                 return False
-            if not self.rig.monitor.over_threshold:
-                self.result.refusals.append(f"{how} {1000 * d_m:.0f} mm: the stick pressed at rest")
+            if await done():
+                self.result.refusals.append(say.format(mm=f"{1000 * d_m:.0f}"))
                 self._reset_latch()
                 return True
         return False
