@@ -314,3 +314,35 @@ def _answer_alone(seed: int, at: tuple[float, float]):  # type: ignore[no-untype
             return await dp.answer(at, 0)
 
     return world, truth, rig, clock.run(body())
+
+
+def test_a_descent_whose_cell_is_corrected_under_it_measures_the_top_inside_it(
+    tmp_path,  # type: ignore[no-untyped-def]
+) -> None:
+    """Box family seed 21, (0.7473, 0.0354), box1's top at -0.0153 m, 5.3 mm under the centre
+    of the column's cell (3, 1, 2), asked as ``hapex probe`` does: the descent passes that
+    centre with the tip's sphere 0.7 mm in the top (under the threshold: the cell is free), a
+    short move there presses it and the cell is corrected occupied with the tip in it. The
+    descent does not go back into it to rest there (on main it did, and every move after that
+    was refused: ``no_safe_approach``); the leg whose open cell it is goes on down inside it
+    and meets the top."""
+    from rich.console import Console
+
+    from hapex.api import probe
+
+    at = (0.7473, 0.0354)
+    g = grid(SHAPE)
+    world, requests = box_world(g, 21)
+    truth = next(r.top_m for r in requests if r.at_m == at)
+    path = tmp_path / "world.toml"
+    path.write_text(world_toml(world))
+    run = probe(
+        [at], grid=SHAPE, world=str(path), fast=True, out=tmp_path / "run", record=False,
+        console=Console(stderr=True, quiet=True),
+    )  # fmt: skip
+    (ans,) = run.answers
+    assert run.summary["corrections"] >= 1  # the class: a column cell corrected under the tip
+    assert ans["reason"] == ProbeReason.CONTACT.value, (ans["detail"], ans["attempts"])
+    assert ans["elevation_m"] == pytest.approx(truth, abs=0.01)
+    assert run.summary["arm_world_contacts"] == 0
+    assert run.summary["exit_code"] == 0

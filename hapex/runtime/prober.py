@@ -28,15 +28,16 @@ from hapex.core.descent import Descent, ProbeReason, descent_candidates
 from hapex.core.grid import CellState, Index
 from hapex.runtime.explorer import ExploreAborted
 from hapex.runtime.probe_answer import ContactPoint, ProbeAnswer
-from hapex.runtime.prober_descent import DescentMixin
+from hapex.runtime.prober_above import AboveMixin
 
 __all__ = ["ContactPoint", "ProbeAnswer", "Prober"]
 
 
-class Prober(DescentMixin):
+class Prober(AboveMixin):
     """Answer requests one after another (the modules: :mod:`hapex.runtime.probe_answer` the
     answers, :mod:`hapex.runtime.prober_base` the state and the moves between descents,
-    :mod:`hapex.runtime.prober_descent` the descent)."""
+    :mod:`hapex.runtime.prober_descent` the descent, :mod:`hapex.runtime.prober_above`
+    the descent from over the grid's top)."""
 
     # -- one request -----------------------------------------------------------------------
     async def answer(
@@ -160,15 +161,7 @@ class Prober(DescentMixin):
             if out.reason is ProbeReason.NO_SAFE_APPROACH and not self.map.is_free(top):
                 tried.append(f"{top} {self.map.state(top).value} (corrected on the approach)")
                 continue
-            ans = ProbeAnswer(
-                at_m, None, out.reason, out.detail, plan.column, out.tip_m, line_m=plan.line_m
-            )
-            if out.reason is ProbeReason.CONTACT and out.tip_m is not None:
-                ans.elevation_m = plan.elevation_m(out.tip_m[2])
-                ans.tip_evident, ans.contact_cell = out.tip_evident, out.cell
-            elif self.lowest_m != float("inf"):
-                ans.lowest_m = self.lowest_m
-            return ans
+            return self._answer_of(at_m, plan, out)
         # No cell of the column could be reached free: from above the grid's top.
         above = await self._from_above(chosen)
         if above is not None:

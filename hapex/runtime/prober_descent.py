@@ -1,6 +1,7 @@
 """The descent itself (see :mod:`hapex.runtime.prober`): leg by leg down the column's line, each
 leg opening only the column's next cell to the stick, legs whose needs are known free blended,
-the needs of the next legs explored on the way, and the descent from over the grid's top."""
+the needs of the next legs explored on the way, and what it does once the cell the tip came
+down to is no longer free."""
 
 from __future__ import annotations
 
@@ -16,75 +17,20 @@ from hapex.runtime.prober_base import ProberBase
 
 
 class DescentMixin(ProberBase):
-    async def _from_above(self, chosen: Descent) -> ProbeAnswer | None:
-        """The descent from half a cell above the grid's top (see :class:`Descent`): the tip
-        leaves the grid, goes to the front of the column's top-layer cell, up over the grid's
-        top and along it to the line; None when that cannot be made."""
-        plan = chosen.at_level(chosen.above_h)
-        top = plan.cell(plan.above_h - 1)
-        if top not in self.in_reach or self.map.is_free(top):
-            return None
-        sw = plan.leg(self.sweeps, plan.above_h)
-        if not sw.feasible:
-            return None
-        unknown = frozenset(c for c in sw.needed - plan.leg_open(plan.above_h)
-                            if self.map.is_unknown(c))  # fmt: skip
-        if unknown:
-            await self.explore_needs(unknown, budget=self.start_budget)
-        if self.current is not None and not await self.leave_grid():
-            return None
-        self.current = None
-        front_cell = (plan.column[0], plan.above_h - 1, 0)
-        if front_cell not in self.in_reach or not await self._go_to_front(front_cell):
-            return None
-        lift = np.array([0.0, 0.0, self.grid.cell_size_m])
-        way = [np.asarray(self.front_point(front_cell))]  # the points reached, to go back by
-        over = way[0] + lift
-        for p in (over, np.asarray(plan.point(plan.above_h))):
-            chk = self._precheck(p, frozenset())
-            if not chk.ok:
-                self.result.refusals.append(f"over the grid's top to {plan.column}: {chk.detail}")
-                await self._back_over_the_top(way)
-                return None
-            self.status.phase = "over the grid's top"
-            out = await self._line(p, self.transit_speed_mps, MoveKind.TRANSIT)
-            self._check_abort(out)
-            if not out.reached:
-                await self._back_over_the_top(way)
-                return None
-            way.append(p)
-        self.lowest_m = float("inf")
-        res = await self._descend(plan)
-        assert res.reason is not None
-        if self.current is None:
-            # Still over the grid's top: back the way it came, to the front of the grid, where
-            # the next move (a turn of the tool, an entry) starts from.
-            await self._back_over_the_top(way)
+    def _answer_of(
+        self, at_m: tuple[float, float], plan: Descent, out: DescentOutcome
+    ) -> ProbeAnswer:
+        """The request's answer from how its descent down ``plan`` ended."""
+        assert out.reason is not None
         ans = ProbeAnswer(
-            chosen.at_m, None, res.reason, res.detail, plan.column, res.tip_m, line_m=plan.line_m
+            at_m, None, out.reason, out.detail, plan.column, out.tip_m, line_m=plan.line_m
         )
-        if res.reason is ProbeReason.CONTACT and res.tip_m is not None:
-            ans.elevation_m = plan.elevation_m(res.tip_m[2])
-            ans.tip_evident, ans.contact_cell = res.tip_evident, res.cell
+        if out.reason is ProbeReason.CONTACT and out.tip_m is not None:
+            ans.elevation_m = plan.elevation_m(out.tip_m[2])
+            ans.tip_evident, ans.contact_cell = out.tip_evident, out.cell
         elif self.lowest_m != float("inf"):
             ans.lowest_m = self.lowest_m
         return ans
-
-    async def _back_over_the_top(self, way: list[np.ndarray]) -> None:
-        """From over the grid's top back along ``way`` (the points the tip came by, the front
-        of the grid first), each line checked; stops where one is refused."""
-        self.status.phase = "back over the grid's top"
-        for p in reversed(way):
-            if float(np.linalg.norm(self.rig.executor.tip_m() - p)) < 0.002:
-                continue
-            chk = self._precheck(p, frozenset())
-            if not chk.ok:
-                self.result.refusals.append(f"back over the grid's top: {chk.detail}")
-                return
-            out = await self._line(p, self.transit_speed_mps, MoveKind.TRANSIT)
-            self._check_abort(out)
-            if not out.reached:
-                return
 
     def _lookahead(self, plan: Descent, h: int) -> frozenset[Index]:
         """What the legs from level ``h`` down need, ``lookahead_levels`` of them, as far as
@@ -154,10 +100,20 @@ class DescentMixin(ProberBase):
         }
         return lambda c: self.map.is_free(c) or c in open_cells
 
+    def _level_lost(self, plan: Descent, h: int) -> bool:
+        """The column's cell at level ``h``, which the tip came down to, is not free (now):
+        occupied before the descent passed it (a box filling part of it, touched from the
+        side), or corrected occupied by a touch since (the tip passed its centre with the
+        tip's sphere under the threshold in a box top, a later short move pressed it: box
+        family seed 21)."""
+        return h < plan.above_h and h != plan.start_h and not self.map.is_free(plan.cell(h))
+
     async def _descend(self, plan: Descent) -> DescentOutcome:
         h = plan.start_h
         while True:
             self._check_stop_requests()
+            if self._level_lost(plan, h):
+                return await self._into_lost(plan, h)
             sw = plan.leg(self.sweeps, h)
             needs = sw.needed - plan.leg_open(h)
             if not self._leg_ready(plan, h) and h < plan.above_h:
@@ -166,7 +122,11 @@ class DescentMixin(ProberBase):
                     await self.explore_needs(
                         unknown, self._lookahead(plan, h) - unknown, budget=self.start_budget
                     )
+                if self._level_lost(plan, h):
+                    return await self._into_lost(plan, h)
             if not await self._to_level(plan, h):
+                if self._level_lost(plan, h):
+                    return await self._into_lost(plan, h)
                 return DescentOutcome(
                     ProbeReason.NO_SAFE_APPROACH,
                     f"could not bring the tip back onto the line at {plan.point(h)[2]:.3f} m",
@@ -199,6 +159,60 @@ class DescentMixin(ProberBase):
             # Back up to the level, out of the column's next cell (still not known).
             await self._retract(np.asarray(plan.point(h)), plan.leg_open(h))
             return DescentOutcome(ProbeReason.NO_SAFE_DESCENT, self._why_not(plan, h, sw))
+
+    async def _into_lost(self, plan: Descent, h: int) -> DescentOutcome:
+        """The descent once level ``h``'s cell is lost (:meth:`_level_lost`): never back into
+        it as a cell to rest in (the tip resting on the line at level ``h`` inside a cell the
+        map holds occupied refused every later move). Instead leg ``h + 1``, whose open cell
+        it is, goes on down the line inside that cell, as far as the stick's sweep stays in
+        known-free cells and that one (its bottom: the tip's sphere above the next cell), at
+        probe speed with the contact stop: the terrain in the cell is met there by the tip
+        on the line, a descent's contact as any other (the shift test and the other
+        directions check it). Without a contact it ends ``no_safe_descent`` with the lowest
+        tip reached."""
+        up = h + 1
+        cell = plan.cell(h)
+        ex = self.rig.executor
+        tip = ex.tip_m()
+        top_z, low_z = plan.point(up)[2], plan.point(h)[2]
+        on_line = (
+            float(np.hypot(tip[0] - plan.line_m[0], tip[1] - plan.line_m[1])) < 0.002
+            and low_z - 0.002 <= float(tip[2]) <= top_z + 0.002
+        )
+        back_free = up >= plan.above_h or self.map.is_free(plan.cell(up))
+        if not on_line and (not back_free or not await self._to_level(plan, up)):
+            return DescentOutcome(
+                ProbeReason.NO_SAFE_APPROACH,
+                f"{cell} became {self.map.state(cell).value} under the tip; could not bring "
+                f"the tip back onto the line at {top_z:.3f} m",
+            )
+        s = self.grid.cell_size_m
+        bottom = self.grid.center_m(cell)[2] - s / 2 + self.tip_radius_m + 0.001
+        deep = (plan.line_m[0], plan.line_m[1], bottom)
+        seed = plan.cell(min(up, plan.above_h - 1))
+        sw = self.sweeps.line(seed, plan.point(up), deep, plan.leg_open(up))
+        part = sw.safe_prefix(self._may_touch(plan, up))  # type: ignore[arg-type]
+        now_z = float(ex.tip_m()[2])
+        why = (
+            f"no contact down to {min(self.lowest_m, now_z):.3f} m; {cell} is "
+            f"{self.map.state(cell).value} (the tip goes no further into it than the free "
+            "cells let the stick follow)"
+        )
+        if part is None or part[2] > now_z - 0.002:
+            if now_z < top_z - 0.002:  # out of the lost cell, up the line it came down
+                await self._retract(np.asarray(plan.point(up)), frozenset({cell}))
+                self.current = plan.cell(up) if up < plan.above_h else None
+            return DescentOutcome(ProbeReason.NO_SAFE_DESCENT, why)
+        result = await self._leg_move(plan, up, np.asarray(part))
+        if isinstance(result, DescentOutcome):
+            return result
+        self.lowest_m = min(self.lowest_m, part[2])
+        await self._retract(np.asarray(plan.point(up)), plan.leg_open(up))
+        self.current = plan.cell(up) if up < plan.above_h else None
+        return DescentOutcome(
+            ProbeReason.NO_SAFE_DESCENT,
+            f"no contact down to {self.lowest_m:.3f} m; {cell} is {self.map.state(cell).value}",
+        )
 
     def _why_not(self, plan: Descent, h: int, sw: object) -> str:
         """Why leg ``h`` cannot be made whole."""
