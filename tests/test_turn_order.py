@@ -39,8 +39,8 @@ class _Model:
 
 
 class _Reach:
-    def __init__(self, q_by_cell: dict[Index, np.ndarray]) -> None:
-        self.grid = G
+    def __init__(self, q_by_cell: dict[Index, np.ndarray], g: GridSpec = G) -> None:
+        self.grid = g
         self._q = q_by_cell
 
     def is_in_reach(self, i: Index) -> bool:
@@ -183,3 +183,73 @@ def test_a_turn_inside_whose_probe_was_refused_is_not_made_again_on_the_same_map
     cells.classify((0, 0, 0), CellState.FREE)
     asyncio.run(group())
     assert turns == [launch, launch] and probes == [target, target]
+
+
+def test_a_turned_group_enters_where_its_turn_is_cheapest() -> None:
+    """A group whose tool turns in front of the grid (``enter_mid_face``) enters at the
+    near-face cell whose reach-table pose the arm turns to fastest from where it is, then the
+    middle first as before: where the direction's poses lie on two branches of the arm (joint
+    1 half a turn apart across the face), the entry is on the arm's own branch. Before, the
+    middle came first whatever the turn cost (8-10 s for a swing between branches)."""
+    from hapex.runtime.explorer.entry import EntryMixin
+
+    g = GridSpec.placed((3, 1, 1), 0.06, 0.66, -0.04)
+    reach = _Reach({(0, 0, 0): _q(240.0), (1, 0, 0): _q(100.0), (2, 0, 0): _q(250.0)})
+    ex = SimpleNamespace(
+        grid=g,
+        in_reach=frozenset(g.indices()),
+        enter_mid_face=True,
+        reach=reach,
+        rig=SimpleNamespace(
+            model=model(), executor=SimpleNamespace(arm=SimpleNamespace(limits=SimpleNamespace(
+                speed_rad_s=SPEED)))),
+    )  # fmt: skip
+    ex._from_center = lambda i: EntryMixin._from_center(ex, i)  # type: ignore[arg-type]
+    assert EntryMixin.entry_cells(ex) == [(1, 0, 0), (0, 0, 0), (2, 0, 0)]  # type: ignore[arg-type]
+    assert EntryMixin.entry_cells(ex, _q(250.0)) == [(2, 0, 0), (0, 0, 0), (1, 0, 0)]  # type: ignore[arg-type]
+    assert EntryMixin.entry_cells(ex, _q(90.0)) == [(1, 0, 0), (0, 0, 0), (2, 0, 0)]  # type: ignore[arg-type]
+
+
+def test_a_back_out_opens_the_cells_the_stick_rests_beside(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """A joint move stopped part-way by its step ahead (the obstacle family's clutter seed 2 on
+    the ninth session's main with the entry above: an inside turn, the stick resting 0.5 mm from
+    the occupied (4, 0, 0)) backs out along the poses it came by. The rest pose and every back
+    pose checked clear, but the back-out's sixth step, measured to an encoder count and across
+    the backlash on the reversal, read as inside that cell: the run stopped ('joint move back
+    after a stop did not get back'). Each back leg now opens to the stick the cells it rests
+    within 3 mm of, as a line retract opens the cells it is in. (On this main that world takes
+    another route: reach's pivot turns.)"""
+    from hapex.runtime import joint_touch
+    from hapex.runtime.motion import MoveKind, MoveOutcome
+
+    tip = np.zeros(3)
+    opened: list[frozenset[Index]] = []
+    margins: list[float] = []
+
+    async def move_joints(_ex, _q, retract=False, open_cells=frozenset()):  # type: ignore[no-untyped-def]
+        assert retract
+        opened.append(open_cells)
+        return MoveOutcome(MoveKind.RETRACT, True, tip, tip, tip)
+
+    class _Backing:
+        status = SimpleNamespace(phase="")
+        rig = SimpleNamespace(executor=None)
+
+        def _reset_latch(self) -> None:
+            pass
+
+        def _stick_cells_now(self, margin_m: float = 0.0) -> frozenset[Index]:
+            margins.append(margin_m)
+            return frozenset({(4, 0, 0)}) if margin_m >= 0.0005 else frozenset()
+
+        def _backed(self, back: MoveOutcome, _what: str) -> None:
+            assert back.reached
+
+    monkeypatch.setattr(joint_touch, "move_joints", move_joints)
+    out = MoveOutcome(MoveKind.TRANSIT, False, tip, tip, tip)
+    out.joint_path = [(_q(250.0 - 3.0 * i), True) for i in range(4)]
+    asyncio.run(
+        joint_touch.back_along_path(_Backing(), out, _q(250.0), "joint move back after a stop")  # type: ignore[arg-type]
+    )
+    assert len(opened) >= 2 and all((4, 0, 0) in cells for cells in opened)
+    assert margins and min(margins) == joint_touch.BACK_OPEN_MARGIN_M == 0.003

@@ -142,6 +142,11 @@ async def on_joint_touch(ex: RetractMixin, out: MoveOutcome, q_start: np.ndarray
 #: came by, not a straight joint move from where it stopped: that one may leave the path by
 #: more than the stick's margin to an occupied cell; box family seed 7, a turn of the tool).
 BACK_STEP_RAD = 0.05
+#: The stick's cells within this of where it rests are open to it on the way back: an encoder
+#: count at the tip (about 1 mm) and the joints' backlash taken up on the reversal (0.05 deg
+#: each, about 0.4 mm at the tip per joint). Without it, an inside turn stopped 0.5 mm from an
+#: occupied cell could not back out (family new seed 2 clutter: the run stopped).
+BACK_OPEN_MARGIN_M = 0.003
 
 
 def back_poses(out: MoveOutcome, q_start: np.ndarray) -> list[np.ndarray]:
@@ -170,9 +175,13 @@ async def back_along_path(
     ex._reset_latch()
     ex.status.phase = "retract"
     for q in back_poses(out, q_start):
-        back = await move_joints(
-            ex.rig.executor, q, retract=True, open_cells=leaving | ex._stick_cells_now()
-        )
+        # The stick may rest within a millimetre of a cell not known free (a move stopped
+        # because the step ahead would have entered it): the first back step, measured to an
+        # encoder count and across each joint's backlash on the reversal, can then read as
+        # in it. The path back is the one the move came by: those cells are open to the
+        # stick it is leaving (each leg from where it rests), as a line retract's are.
+        near = ex._stick_cells_now(BACK_OPEN_MARGIN_M)
+        back = await move_joints(ex.rig.executor, q, retract=True, open_cells=leaving | near)
         ex._backed(back, what)
 
 
