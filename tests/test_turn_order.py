@@ -253,3 +253,30 @@ def test_a_back_out_opens_the_cells_the_stick_rests_beside(monkeypatch) -> None:
     )
     assert len(opened) >= 2 and all((4, 0, 0) in cells for cells in opened)
     assert margins and min(margins) == joint_touch.BACK_OPEN_MARGIN_M == 0.003
+
+
+def test_a_reentry_enters_where_its_turn_and_path_are_quickest() -> None:
+    """A re-entry at one direction: entry (0, 0, 0) has the shorter path of cells to the launch
+    (2 against 4) but its pose lies on the other branch of the arm from where it waits (joint
+    1 160 degrees away: ~9 s at the joint moves' half of the limits), (2, 0, 0)'s 15 degrees
+    away. By path length alone (the order before) it entered at (0, 0, 0); by time at (2, 0, 0),
+    and with both on the arm's own branch by the shorter path again."""
+    from hapex.runtime.probe_left import reentry_order
+
+    def explorer(q_by_cell: dict[Index, np.ndarray]) -> object:
+        executor = SimpleNamespace(
+            measured_q=lambda: _q(250.0),
+            arm=SimpleNamespace(limits=SimpleNamespace(speed_rad_s=SPEED)),
+        )
+        return SimpleNamespace(
+            rig=SimpleNamespace(executor=executor, model=model()),
+            grid=G,
+            transit_speed_mps=0.2,
+            reach=_Reach(q_by_cell),
+        )
+
+    entries = [(2, (0, 0, 0)), (4, (2, 0, 0))]
+    far = explorer({(0, 0, 0): _q(90.0), (2, 0, 0): _q(235.0)})
+    assert reentry_order(far, entries) == [(2, 0, 0), (0, 0, 0)]  # type: ignore[arg-type]
+    near = explorer({(0, 0, 0): _q(240.0), (2, 0, 0): _q(235.0)})
+    assert reentry_order(near, entries) == [(0, 0, 0), (2, 0, 0)]  # type: ignore[arg-type]

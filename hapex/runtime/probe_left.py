@@ -5,14 +5,19 @@ it to reach that launch; or, once nothing else is left anywhere, the through pro
 
 from __future__ import annotations
 
+import math
 from collections.abc import Awaitable, Callable
 from typing import TYPE_CHECKING
+
+import numpy as np
 
 from hapex.core.grid import CellState, GridSpec, Index
 from hapex.core.map import ExplorationMap
 from hapex.core.probe_options import ProbeRule, RefusalCache, is_above, probeable_cells
 from hapex.core.probe_through import ThroughCache, forget, openable, probeable_through
+from hapex.core.turn_cost import turn_s
 from hapex.runtime.explorer import Explorer
+from hapex.runtime.motion.joints import JOINT_SPEED_SHARE
 from hapex.runtime.offload import off_loop
 from hapex.runtime.rig import Rig
 
@@ -147,8 +152,9 @@ def _suspect(cells: ExplorationMap, unplaced: set[Index]) -> frozenset[Index]:
 
 
 async def reenter_towards(explorer: Explorer, launch: Index) -> bool:
-    """Leave the grid and enter it again at the nearest-layer cell with the shortest path of
-    cells passable at this direction to ``launch``; False if there is none or it fails."""
+    """Leave the grid and enter it again at a nearest-layer cell with a path of cells passable
+    at this direction to ``launch``, the quickest first (:func:`reentry_order`); False if there
+    is none or it fails."""
     entries: list[tuple[int, Index]] = []
     for e in explorer.passable():
         if e[2] == 0:
@@ -159,7 +165,7 @@ async def reenter_towards(explorer: Explorer, launch: Index) -> bool:
         return False
     if explorer.current is not None and not await explorer.leave_grid():
         return False
-    return await enter_free_turning(explorer, [e for _n, e in sorted(entries)])
+    return await enter_free_turning(explorer, reentry_order(explorer, entries))
 
 
 async def enter_free_turning(explorer: Explorer, entries: list[Index]) -> bool:
@@ -175,6 +181,27 @@ async def enter_free_turning(explorer: Explorer, entries: list[Index]) -> bool:
         finally:
             explorer.turn_via_now = False
     return False
+
+
+def reentry_order(explorer: Explorer, entries: list[tuple[int, Index]]) -> list[Index]:
+    """The entries ``(path length in cells, cell)`` of a re-entry, by the time it takes from
+    where the arm is (out in front of the grid): the turn to the reach table's pose at the
+    entry, at the joint moves' share of the joints' speed limits
+    (:func:`hapex.core.turn_cost.turn_s`), and its path at transit speed. One direction's
+    poses can lie on two branches of the arm across the near face (joint 1 half a turn apart:
+    a 7-10 s swing against a few cells more of path); by path length alone the re-entries of
+    the benchmark world swung between them three times."""
+    rig = explorer.rig
+    q0 = rig.executor.measured_q()
+    speed = np.asarray(rig.executor.arm.limits.speed_rad_s, dtype=float) * JOINT_SPEED_SHARE
+    cell_s = explorer.grid.cell_size_m / explorer.transit_speed_mps
+
+    def cost(n: int, e: Index) -> float:
+        q = explorer.reach.q_of(e)
+        turn = math.inf if q is None else turn_s(rig.model, q0, q, speed)
+        return round(turn + n * cell_s, 3)
+
+    return [e for _c, _n, e in sorted((cost(n, e), n, e) for n, e in entries)]
 
 
 def _manhattan(explorer: Explorer, cell: Index) -> int:

@@ -15,6 +15,9 @@ from hapex.runtime.motion.late_hold import hold_or_stop
 from hapex.runtime.motion.moving import moving
 from hapex.runtime.motion.outcome import MoveKind, MoveOutcome
 
+#: The share of each joint's speed limit a joint move runs at (unless told otherwise).
+JOINT_SPEED_SHARE = 0.5
+
 
 class JointMove:
     """A jerk-limited joint-space reference (Ruckig, 6 DoF) for moves between poses, e.g. from
@@ -57,7 +60,7 @@ class JointMove:
 async def move_joints(
     ex: MotionExecutor,
     q_target: np.ndarray,
-    speed_fraction: float = 0.5,
+    speed_fraction: float = JOINT_SPEED_SHARE,
     gain_per_s: float = 4.0,
     tolerance_rad: float = 0.004,
     retract: bool = False,
