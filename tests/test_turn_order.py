@@ -280,3 +280,29 @@ def test_a_reentry_enters_where_its_turn_and_path_are_quickest() -> None:
     assert reentry_order(far, entries) == [(2, 0, 0), (0, 0, 0)]  # type: ignore[arg-type]
     near = explorer({(0, 0, 0): _q(240.0), (2, 0, 0): _q(235.0)})
     assert reentry_order(near, entries) == [(0, 0, 0), (2, 0, 0)]  # type: ignore[arg-type]
+
+
+def test_an_inside_turn_goes_by_the_direction_its_joint_moves_are_quickest_at() -> None:
+    """A launch (1, 0, 1) that is an island at the probe's direction 0; directions 1 and 2 both
+    reach it from the near face by the same two cells. Direction 1's poses lie half a turn of
+    the base away from direction 0's there (the other branch of the arm), direction 2's on the
+    same branch: by the cells alone (the order before) the turn went via 1 (the lower index),
+    by the time of its joint moves it goes via 2 (the turn at the cell, 160 against 20 degrees
+    of joint 1, and the turn onto the entry's pose from where the arm is)."""
+    from hapex.core.passable import TurnTimes, plan_inside_turn
+    from hapex.core.probe_options import DirectionTable
+
+    g = GridSpec.placed((3, 1, 2), 0.06, 0.66, -0.04)
+    cells = [(w, 0, d) for w in range(3) for d in range(2)]
+    launch = (1, 0, 1)
+    t0 = DirectionTable(model(), _Reach({launch: _q(250.0)}, g))  # type: ignore[arg-type]
+    t1 = DirectionTable(model(), _Reach({c: _q(90.0) for c in cells}, g))  # type: ignore[arg-type]
+    t2 = DirectionTable(model(), _Reach({c: _q(230.0) for c in cells}, g))  # type: ignore[arg-type]
+    free = frozenset(cells)
+    tables = [t0, t1, t2]
+    by_cells = plan_inside_turn(g, free, tables, 0, launch, None)
+    assert by_cells is not None and by_cells.via == 1
+    times = TurnTimes(SPEED * 0.5, 0.3, _q(250.0))
+    by_time = plan_inside_turn(g, free, tables, 0, launch, None, times)
+    assert by_time is not None and by_time.via == 2
+    assert by_time.face_path == ((1, 0, 0), launch) and by_time.turn_at == launch

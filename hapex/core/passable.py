@@ -21,6 +21,7 @@ from hapex.core.pivot_turn import LEG_COUNTS, pivot_legs
 from hapex.core.planners.base import path_to
 from hapex.core.probe_options import DirectionTable, pose_clear
 from hapex.core.reach import ReachMap
+from hapex.core.turn_cost import turn_s
 
 
 def passable_cells(
@@ -92,6 +93,17 @@ class InsideTurn:
         return self.face_path[-1]
 
 
+@dataclass(frozen=True)
+class TurnTimes:
+    """What an inside turn's joint moves and cells cost in time, to rank turns by it: the
+    joints' speeds a joint move runs at, the seconds a cell of path takes, and (for a turn
+    that enters the grid) the joints the arm turns from to the entry's pose."""
+
+    speed_rad_s: np.ndarray
+    cell_s: float
+    q_from: np.ndarray | None = None
+
+
 def plan_inside_turn(
     grid: GridSpec,
     free: Collection[Index],
@@ -99,15 +111,19 @@ def plan_inside_turn(
     k: int,
     anchor: Index,
     scene: CollisionScene | None,
+    times: TurnTimes | None = None,
 ) -> InsideTurn | None:
     """The shortest turn (cells travelled at both directions) that links ``anchor`` at
     direction ``k`` with the near face at another direction: in through the near face and on to
     a launch ``anchor``, or from the cell ``anchor`` the tip is in out to the near face, when
-    no path at ``k`` does it. None if there is none."""
+    no path at ``k`` does it. None if there is none. With ``times``, the quickest instead: its
+    cells and its joint moves (the turn at the cell, and the turn onto the entry's pose from
+    ``times.q_from``) by :func:`hapex.core.turn_cost.turn_s`: two directions' poses can lie
+    on two branches of the arm, half a turn of the base apart."""
     tk = tables[k]
     ok_k = passable_cells(free, tk.reach, tk.model, scene)
     to_anchor = bfs_parents(grid, ok_k, [anchor])
-    best: tuple[int, int, InsideTurn] | None = None
+    best: tuple[float, int, InsideTurn] | None = None
     for j, tj in enumerate(tables):
         if j == k:
             continue
@@ -118,7 +134,9 @@ def plan_inside_turn(
             if q_j is None or q_k is None:
                 continue
             face, own = path_to(parent, x), path_to(to_anchor, x)
-            cost = len(face) + len(own)
+            cost: float = len(face) + len(own)
+            if times is not None:
+                cost = _turn_time(tk.model, times, cost, q_j, q_k, tj.reach.q_of(face[0]))
             if best is not None and (cost, j) >= best[:2]:
                 continue
             legs = pivot_legs(tk.model, scene, q_j, q_k, grid.center_m(x), (1, *LEG_COUNTS))
@@ -126,3 +144,18 @@ def plan_inside_turn(
                 continue
             best = (cost, j, InsideTurn(j, face, own, legs))
     return None if best is None else best[2]
+
+
+def _turn_time(
+    model: object,
+    times: TurnTimes,
+    cells: float,
+    q_j: np.ndarray,
+    q_k: np.ndarray,
+    q_entry: np.ndarray | None,
+) -> float:
+    """Seconds of an inside turn: its cells, the turn at its cell, the turn onto its entry."""
+    t = cells * times.cell_s + turn_s(model, q_j, q_k, times.speed_rad_s)
+    if times.q_from is not None and q_entry is not None:
+        t += turn_s(model, times.q_from, q_entry, times.speed_rad_s)
+    return round(t, 3)

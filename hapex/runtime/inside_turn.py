@@ -14,10 +14,11 @@ import numpy as np
 
 from hapex.core.approach import check_joint_path
 from hapex.core.grid import CellState, Index
-from hapex.core.passable import plan_inside_turn
+from hapex.core.passable import TurnTimes, plan_inside_turn
 from hapex.core.planners.base import Step
 from hapex.core.probe_options import DirectionTable
 from hapex.runtime.explorer import Explorer, ExploreResult
+from hapex.runtime.motion.joints import JOINT_SPEED_SHARE
 from hapex.runtime.probe_left import enter_free_turning
 
 
@@ -35,7 +36,8 @@ async def turn_inside_towards(
     is there at ``k``, the travelling explorer's result to merge)."""
     rig = explorer.rig
     free = frozenset(explorer.map.cells(CellState.FREE))
-    plan = plan_inside_turn(explorer.grid, free, tables, k, launch, rig.scene)
+    times = turn_times(explorer, with_entry=explorer.current is None)
+    plan = plan_inside_turn(explorer.grid, free, tables, k, launch, rig.scene, times)
     if plan is None:
         return False, None
     if explorer.current is not None and not await explorer.leave_grid():
@@ -66,7 +68,8 @@ async def leave_turning(
     if explorer.current is None:
         return True, None
     free = frozenset(explorer.map.cells(CellState.FREE))
-    plan = plan_inside_turn(explorer.grid, free, tables, k, explorer.current, rig.scene)
+    times = turn_times(explorer, with_entry=False)
+    plan = plan_inside_turn(explorer.grid, free, tables, k, explorer.current, rig.scene, times)
     if plan is None:
         return False, None
     if not await _travel(explorer, plan.own_path):
@@ -82,6 +85,16 @@ async def leave_turning(
     out = await _travel(via, tuple(reversed(plan.face_path))) and await via.leave_grid()
     explorer.current = None if out else via.current
     return out, via.result
+
+
+def turn_times(explorer: Explorer, with_entry: bool) -> TurnTimes:
+    """What the turn's joint moves and cells cost (:class:`hapex.core.passable.TurnTimes`):
+    the joint moves' share of the speed limits, a cell at transit speed, and (``with_entry``:
+    the tip out in front of the grid, where the turn onto the entry starts) the arm's joints."""
+    ex = explorer.rig.executor
+    speed = np.asarray(ex.arm.limits.speed_rad_s, dtype=float) * JOINT_SPEED_SHARE
+    cell_s = explorer.grid.cell_size_m / explorer.transit_speed_mps
+    return TurnTimes(speed, cell_s, ex.measured_q() if with_entry else None)
 
 
 async def _travel(ex: Explorer, path: tuple[Index, ...]) -> bool:
