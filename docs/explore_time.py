@@ -121,7 +121,10 @@ def install() -> None:
     ):  # fmt: skip
         wrap(explorer.Explorer, n)
     wrap(probe_left, "probe_what_is_left", "left")
-    wrap(probe_left, "_reenter_towards", "reenter")
+    wrap(probe_left, "reenter_towards", "reenter")
+    from hapex.runtime import final_check
+
+    final_check.reenter_towards = probe_left.reenter_towards  # type: ignore[attr-defined]
     passes.probe_what_is_left = probe_left.probe_what_is_left  # type: ignore[attr-defined]
     wrap(inside_turn, "turn_inside_towards", "turn inside")
     wrap(inside_turn, "leave_turning", "turn inside")
@@ -183,16 +186,22 @@ def report(path: str, probe_speed_mps: float = 0.10) -> None:
         print(f"{name:55s} {r['time_s']:8.1f} s {r['line_m']:7.2f} m {r['over_s']:+8.1f} s")
 
 
-if __name__ == "__main__":
-    out_json = sys.argv[1]
-    assert sys.argv[2] == "--"
-    install()
+def run_hapex(args: list[str]) -> None:
+    """``hapex`` with ``args``, its exit swallowed (the report follows it either way)."""
     from hapex.cli.app import run
 
-    sys.argv = ["hapex", *sys.argv[3:]]
+    sys.argv = ["hapex", *args]
     try:
         run()
     except SystemExit:
         pass
+
+
+if __name__ == "__main__":
+    out_json = sys.argv[1]
+    assert sys.argv[2] == "--"
+    install()
+    try:
+        run_hapex(sys.argv[3:])
     finally:
         report(out_json)
