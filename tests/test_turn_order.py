@@ -185,35 +185,10 @@ def test_a_turn_inside_whose_probe_was_refused_is_not_made_again_on_the_same_map
     assert turns == [launch, launch] and probes == [target, target]
 
 
-def test_a_turned_group_enters_where_its_turn_is_cheapest() -> None:
-    """A group whose tool turns in front of the grid (``enter_mid_face``) enters at the
-    near-face cell whose reach-table pose the arm turns to fastest from where it is, then the
-    middle first as before: where the direction's poses lie on two branches of the arm (joint
-    1 half a turn apart across the face), the entry is on the arm's own branch. Before, the
-    middle came first whatever the turn cost (8-10 s for a swing between branches)."""
-    from hapex.runtime.explorer.entry import EntryMixin
-
-    g = GridSpec.placed((3, 1, 1), 0.06, 0.66, -0.04)
-    reach = _Reach({(0, 0, 0): _q(240.0), (1, 0, 0): _q(100.0), (2, 0, 0): _q(250.0)})
-    ex = SimpleNamespace(
-        grid=g,
-        in_reach=frozenset(g.indices()),
-        enter_mid_face=True,
-        reach=reach,
-        rig=SimpleNamespace(
-            model=model(), executor=SimpleNamespace(arm=SimpleNamespace(limits=SimpleNamespace(
-                speed_rad_s=SPEED)))),
-    )  # fmt: skip
-    ex._from_center = lambda i: EntryMixin._from_center(ex, i)  # type: ignore[arg-type]
-    assert EntryMixin.entry_cells(ex) == [(1, 0, 0), (0, 0, 0), (2, 0, 0)]  # type: ignore[arg-type]
-    assert EntryMixin.entry_cells(ex, _q(250.0)) == [(2, 0, 0), (0, 0, 0), (1, 0, 0)]  # type: ignore[arg-type]
-    assert EntryMixin.entry_cells(ex, _q(90.0)) == [(1, 0, 0), (0, 0, 0), (2, 0, 0)]  # type: ignore[arg-type]
-
-
 def test_a_back_out_opens_the_cells_the_stick_rests_beside(monkeypatch) -> None:  # type: ignore[no-untyped-def]
     """A joint move stopped part-way by its step ahead (the obstacle family's clutter seed 2 on
-    the ninth session's main with the entry above: an inside turn, the stick resting 0.5 mm from
-    the occupied (4, 0, 0)) backs out along the poses it came by. The rest pose and every back
+    eb4b097 with a cheapest-turn entry: an inside turn, the stick resting 0.5 mm from the
+    occupied (4, 0, 0)) backs out along the poses it came by. The rest pose and every back
     pose checked clear, but the back-out's sixth step, measured to an encoder count and across
     the backlash on the reversal, read as inside that cell: the run stopped ('joint move back
     after a stop did not get back'). Each back leg now opens to the stick the cells it rests

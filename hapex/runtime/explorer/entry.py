@@ -10,7 +10,6 @@ from hapex.core.directions import angle_deg
 from hapex.core.grid import Index
 from hapex.core.planners.base import Step, free_bfs, path_to
 from hapex.core.probe_options import outside_configuration
-from hapex.core.turn_cost import turn_s
 from hapex.runtime.explorer.probe import ProbeMixin
 from hapex.runtime.explorer.transit import TransitMixin
 from hapex.runtime.launch_check import launch_refusal
@@ -47,24 +46,10 @@ class EntryMixin(ProbeMixin, TransitMixin):
         w_n, h_n, _ = self.grid.shape
         return abs(index[0] - (w_n - 1) / 2) + abs(index[1] - (h_n - 1) / 2)
 
-    def entry_cells(self, turn_from: np.ndarray | None = None) -> list[Index]:
+    def entry_cells(self) -> list[Index]:
         """Nearest-layer cells that can be probed from outside the grid: bottom row first, or,
-        for a pass that starts with the tool turned (``enter_mid_face``), the middle first;
-        with ``turn_from`` (the joints the turn starts from) as well, the cheapest turn first
-        (:func:`hapex.core.turn_cost.turn_s` to the reach table's pose at the cell), then the
-        middle: where the direction's configurations lie on two branches of the arm (joint 1
-        half a turn apart across the face), the entry on the arm's own branch."""
+        for a pass that starts with the tool turned (``enter_mid_face``), the middle first."""
         cells = [i for i in self.grid.indices() if i[2] == 0 and i in self.in_reach]
-        if self.enter_mid_face and turn_from is not None:
-            q0 = turn_from
-            speed = np.asarray(self.rig.executor.arm.limits.speed_rad_s, dtype=float)
-
-            def cost(i: Index) -> float:
-                q = self.reach.q_of(i)
-                assert q is not None  # in reach
-                return round(turn_s(self.rig.model, q0, q, speed), 3)
-
-            return sorted(cells, key=lambda i: (cost(i), self._from_center(i), i[1], i[0]))
         if self.enter_mid_face:
             return sorted(cells, key=lambda i: (self._from_center(i), i[1], i[0]))
         return sorted(cells, key=lambda i: (i[1], i[0]))
@@ -149,14 +134,12 @@ class EntryMixin(ProbeMixin, TransitMixin):
         entry cell with a direct turn first; only where none has one, turns through another
         direction's pose (:meth:`_turn_via`, two joint moves instead of one)."""
         unenterable: list[Index] = []
-        # A turn of the tool starts from where the arm is, in front of the grid.
-        turn_from = self.rig.executor.measured_q() if self.enter_mid_face else None
-        if await self._enter_cells(unenterable, turn_from):
+        if await self._enter_cells(unenterable):
             return True
         if self.turn_via:
             self.turn_via_now = True
             try:
-                if await self._enter_cells(unenterable, turn_from):
+                if await self._enter_cells(unenterable):
                     return True
             finally:
                 self.turn_via_now = False
@@ -165,10 +148,8 @@ class EntryMixin(ProbeMixin, TransitMixin):
             self._defer(cell, "not enterable from the front")
         return False
 
-    async def _enter_cells(
-        self, unenterable: list[Index], turn_from: np.ndarray | None = None
-    ) -> bool:
-        for cell in self.entry_cells(turn_from):
+    async def _enter_cells(self, unenterable: list[Index]) -> bool:
+        for cell in self.entry_cells():
             if self.map.is_free(cell):
                 if await self.enter_free(cell):
                     return True
