@@ -2,17 +2,18 @@
 
 A cell is held free once the stick's tip reached its centre with nothing felt (the thesis's
 criterion, section 6.3). That feels only the volume the stick swept on its way there. A real
-obstacle does not line up with the cells, so a free cell next to one not known free
-(occupied, unknown, blocked) can hold a sliver of that neighbour's obstacle that no line
-crossed: at most half a cell less the stick's radius deep, since the probe that found the cell
-free swept the stick's capsule through its centre (the ground-truth audit of unaligned worlds
-measured slivers of up to 24.2 mm in 6 cm cells: ``hapex bench explore``'s
-``against_truth_reach_m``). A transit whose stick passes nearer than that to such a cell can
-meet the sliver, and at transit speed the stop takes several times a probe's travel
-(BENCHMARKS 3c: 22 mm and 30 N lateral at 0.175 m/s on a 1 cm table leg, past the
-OMD-20-SE-40N's 20 N lateral range). The runtime flies those stretches of a transit at the
-speed a probe enters an unknown cell (:mod:`hapex.runtime.motion.near_zones`); this module
-says where along the line they are.
+obstacle does not line up with the cells, so a free cell next to one not known free (occupied,
+unknown, blocked) can hold a sliver of that neighbour's obstacle that no line crossed. Beside
+the probe line that found the cell free (its capsule swept through the centre) such a sliver
+reaches at most half a cell less the stick's radius in; past the line's end (the far half of the
+cell, where the tip never went) it can reach further, and that is not bounded here (the
+ground-truth audit of unaligned worlds measured slivers of up to 24.2 mm in 6 cm cells: ``hapex
+bench explore``'s ``against_truth_reach_m``). A transit whose stick passes nearer than that to
+such a cell can meet the sliver, and at transit speed the stop takes several times a probe's
+travel (BENCHMARKS 3c: 22 mm and 30 N lateral at 0.175 m/s on a 1 cm table leg, past the
+OMD-20-SE-40N's 20 N lateral range). The runtime flies those stretches of a transit at the speed
+a probe enters an unknown cell (:mod:`hapex.runtime.motion.near_zones`); this module says where
+along the line they are.
 
 The stick is a capsule (its axis from ``a`` to ``b`` relative to the tip, its radius) carried
 along the move with its orientation fixed (a straight move holds the tool's orientation). The

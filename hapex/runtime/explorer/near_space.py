@@ -1,7 +1,8 @@
 """The space a transit slows near: the cells of the grid not known free.
 
-A free cell next to one not known free may hold a sliver of that cell's obstacle, at most half
-a cell less the stick's radius deep (:mod:`hapex.core.swept_clearance`); a transit or a retract
+A free cell next to one not known free may hold a sliver of that cell's obstacle, beside the
+cell's probe line at most half a cell less the stick's radius deep
+(:mod:`hapex.core.swept_clearance`; deeper past the line's end); a transit or a retract
 whose stick passes nearer than that to such a cell flies that stretch as a probe would enter an
 unknown cell (:mod:`hapex.runtime.motion.near_zones`). (A retract backs out past what it just
 touched: at transit speed beside an occupied cell, the predicted-collision check stopped one
