@@ -14,7 +14,8 @@ clutter), every box inside its grid or below its floor (the space around the gri
   fixed (the code and the seeds) before any of them was run. Seeds 3, 4 and 5 (``EIGHTH``)
   were named in the eighth session before any of them was run (``--seeds 3 4 5``); seeds 6, 7
   and 8 (``NINTH``) in the ninth session, before any of them was drawn or run; seeds 9, 10 and
-  11 (``TENTH``) in the tenth session, before any of them was drawn or run.
+  11 (``TENTH``) in the tenth session, before any of them was drawn or run; seeds 12, 13 and
+  14 (``ELEVENTH``) in the eleventh session, before any of them was drawn or run.
 
 Each world runs the whole simulated rig on the SimClock with every candidate direction of
 profile ``sim`` that reaches a cell of its grid, against the full-knowledge oracle and the
@@ -59,6 +60,8 @@ EIGHTH = (3, 4, 5)
 NINTH = (6, 7, 8)
 # The new seeds of the tenth session, committed before any of their worlds was drawn or run.
 TENTH = (9, 10, 11)
+# The new seeds of the eleventh session, committed before any of their worlds was drawn or run.
+ELEVENTH = (12, 13, 14)
 
 
 @dataclass(frozen=True)
