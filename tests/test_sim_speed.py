@@ -331,7 +331,7 @@ def test_the_monitor_without_hypot_below_the_threshold_judges_as_classify_force(
 
 
 def test_the_clearance_bound_takes_the_contact_model_signed_distances_bit_for_bit():
-    from hapex.runtime.sim_force import _signed_distance_only
+    from hapex.runtime.sim_box_force import _signed_distance_only
     from hapex.sim.contact import _signed_distance
 
     rng = np.random.default_rng(3)
@@ -347,7 +347,7 @@ def test_the_contact_force_per_box_is_the_contact_model_bit_for_bit():
     """box_contact_force against hapex.sim.contact.box_contact: sticks near, across and deep
     inside random boxes (the deepest point outside, and inside where the normal is the
     nearest face's axis), axis-aligned ones among them (equal depths along the stick)."""
-    from hapex.runtime.sim_force import _BoxShape, box_contact_force
+    from hapex.runtime.sim_box_force import BoxShape, box_contact_force
     from hapex.sim.contact import box_contact
 
     rng = np.random.default_rng(5)
@@ -362,7 +362,7 @@ def test_the_contact_force_per_box_is_the_contact_model_bit_for_bit():
             b[trial % 3] += 0.3
         r = float(rng.uniform(0.001, 0.05))
         want = box_contact(box, a, b, r, 2000.0)
-        got = box_contact_force(_BoxShape(box), a, b, r, 2000.0)
+        got = box_contact_force(BoxShape(box), a, b, r, 2000.0)
         if want is None:
             assert got is None
             seen["none"] += 1

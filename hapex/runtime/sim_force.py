@@ -14,7 +14,7 @@ rotation. Where a box may touch, the least signed distance of the stick's points
 earlier (per cycle by Clearance, per sample by the contact model where it found no contact)
 less how far the stick's ends have moved since bounds the distance now: clear by more than the
 radius, the box is passed over without the array computation (per interval, or per sample).
-Same samples, bit for bit (tests/test_sim_force.py, tests/test_sim_speed.py).
+Same samples, bit for bit (tests/test_sim_speed.py).
 """
 
 from __future__ import annotations
@@ -29,6 +29,12 @@ from drivers.kinova.mock import MockArm
 from hapex.config import Profile
 from hapex.core.kinematics import ArmModel
 from hapex.core.world import Box, World
+from hapex.runtime.sim_box_force import (
+    BoxShape,
+    _signed_distance_only,
+    box_contact_force,
+    box_contact_force_sd,
+)
 from hapex.sim.contact import (
     _SAMPLES,
     dome_force,
@@ -112,83 +118,6 @@ class PoseTrack:
         _t, s0, p0, _R = c[i - 1]
         f = min(max((t_s - t_k) / self.period_s, 0.0), 1.0)
         return s0 + f * (s1 - s0), p0 + f * (p1 - p0), R1
-
-
-def _signed_distance_only(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """The signed distances of :func:`hapex.sim.contact._signed_distance` (the same
-    operations, so the same numbers), without the normals."""
-    center = (lo + hi) / 2.0
-    half = (hi - lo) / 2.0
-    d = np.abs(points - center) - half
-    outside = np.linalg.norm(np.maximum(d, 0.0), axis=1)
-    inside = np.minimum(d.max(axis=1), 0.0)
-    return outside + inside
-
-
-class _BoxShape:
-    """A world box's corners and centre as the contact model forms them, made once."""
-
-    __slots__ = ("lo", "hi", "center", "half", "lo_l", "hi_l", "center_l")
-
-    def __init__(self, box: Box) -> None:
-        self.lo, self.hi = np.asarray(box.min_m), np.asarray(box.max_m)
-        self.center = (self.lo + self.hi) / 2.0
-        self.half = (self.hi - self.lo) / 2.0
-        self.lo_l: list[float] = self.lo.tolist()
-        self.hi_l: list[float] = self.hi.tolist()
-        self.center_l: list[float] = self.center.tolist()
-
-
-def box_contact_force(
-    shape: _BoxShape, a_m: np.ndarray, b_m: np.ndarray, radius_m: float, k: float
-) -> tuple[list[float], float] | None:
-    """``hapex.sim.contact.box_contact``'s force and depth, the same numbers: the signed
-    distances of the stick's points by the same array operations (``np.linalg.norm`` along an
-    axis is ``sqrt((x*x + y*y) + z*z)``, the order Python's floats repeat), and the normal
-    only at the deepest point, in plain floats (the same operations on the same numbers)."""
-    return box_contact_force_sd(shape, a_m, b_m, a_m.tolist(), b_m.tolist(), radius_m, k)[0]
-
-
-def box_contact_force_sd(
-    shape: _BoxShape,
-    a_m: np.ndarray,
-    b_m: np.ndarray,
-    a: list[float],
-    b: list[float],
-    radius_m: float,
-    k: float,
-) -> tuple[tuple[list[float], float] | None, float | None]:
-    """:func:`box_contact_force` (``a``, ``b``: the ends as lists), and, where it found no
-    contact from the stick's points, their least signed distance to the box (None where the
-    extents alone said no contact, or where it found one)."""
-    lo, hi = shape.lo_l, shape.hi_l
-    for i in range(3):
-        if max(a[i], b[i]) + radius_m < lo[i] or min(a[i], b[i]) - radius_m > hi[i]:
-            return None, None
-    pts = a_m + _S * (b_m - a_m)
-    d = np.abs(pts - shape.center) - shape.half
-    m = np.maximum(d, 0.0)
-    outside = np.sqrt(np.add.reduce(m * m, axis=1))
-    inside = np.minimum(d.max(axis=1), 0.0)
-    sd = outside + inside
-    depth = radius_m - sd
-    j = int(np.argmax(depth))
-    dj = float(depth[j])
-    if dj <= 0.0:
-        return None, float(sd.min())
-    p = pts[j].tolist()
-    n = [p[i] - min(max(p[i], lo[i]), hi[i]) for i in range(3)]  # p - clip(p, lo, hi)
-    norm = math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
-    if norm > 1e-12:
-        unit = [n[0] / norm, n[1] / norm, n[2] / norm]
-    else:
-        dd = d[j].tolist()
-        axis = dd.index(max(dd))  # np.argmax: the first of equal values
-        c = p[axis] - shape.center_l[axis]
-        unit = [0.0, 0.0, 0.0]
-        unit[axis] = -1.0 if c < 0.0 else 1.0  # np.sign, 0 taken as 1
-    kd = k * dj
-    return ([kd * unit[0], kd * unit[1], kd * unit[2]], dj), None
 
 
 def _aabb_apart(lo: list[float], hi: list[float], box: Box, gap_m: float) -> bool:
@@ -304,7 +233,7 @@ def make_force_source(
         last[0], last[1] = key, out
         return out
 
-    shapes = {id(box): _BoxShape(box) for box in world.boxes}  # (the world keeps its boxes)
+    shapes = {id(box): BoxShape(box) for box in world.boxes}  # (the world keeps its boxes)
     # Per world box: the stick's ends and its points' least signed distance to the box where
     # box_contact_force last found no contact (the distance is 1-Lipschitz: a point that moved
     # less than that distance less the radius cannot touch).
@@ -323,7 +252,7 @@ def make_force_source(
             key = id(box)
             shape = shapes.get(key)
             if shape is None:  # (not a box of the world)
-                c = box_contact_force(_BoxShape(box), p_s, tip, radius, k)
+                c = box_contact_force(BoxShape(box), p_s, tip, radius, k)
             else:
                 # Every stick point still farther from the box than the radius (it was
                 # farther by more than the ends have moved since): no contact, as computed.
