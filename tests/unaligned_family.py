@@ -14,7 +14,8 @@ touches, overtravel and the peak lateral force, completeness against the oracle.
     .venv/bin/python tests/unaligned_family.py --grid 5x5x4 --seeds 1 2 3 [--keep DIR]
 
 Seeds 1-24 were drawn and run in the ninth session (BENCHMARKS 3a): 1-12 on 5x5x4 and 13-24 on
-6x6x4. About 10-40 s of CPU a world.
+6x6x4. Seeds 25-30 were named in the eleventh session, before any of them was drawn or run
+(5x5x4). About 10-40 s of CPU a world.
 """
 
 from __future__ import annotations
