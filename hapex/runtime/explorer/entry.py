@@ -62,9 +62,16 @@ class EntryMixin(ProbeMixin, TransitMixin):
         front = self.front_point(cell)
         ex = self.rig.executor
         q_now = ex.measured_q()
-        if float(np.linalg.norm(ex.tip_m(q_now) - front)) < 0.002:
+        R_now, R_ref = self.rig.model.fk_tip(q_now)[:3, :3], self.rig.model.exploring_rotation()
+        # There already with the stick at this direction (its roll is free): the tip alone
+        # there, the stick still at the last direction's, is not (its entry line jumped 39
+        # deg at the first step: wall-gap family seed 9).
+        if (
+            float(np.linalg.norm(ex.tip_m(q_now) - front)) < 0.002
+            and float(np.linalg.norm(R_now[:, 2] - R_ref[:, 2])) < 0.035
+        ):
             return True
-        R_err = self.rig.model.fk_tip(q_now)[:3, :3] - self.rig.model.exploring_rotation()
+        R_err = R_now - R_ref
         chk = self._precheck(front, frozenset()) if float(np.linalg.norm(R_err)) < 0.05 else None
         self._reset_latch()
         if chk is not None and chk.ok:
