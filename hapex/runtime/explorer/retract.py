@@ -47,6 +47,9 @@ class RetractMixin(ExplorerCore):
         (:mod:`hapex.runtime.explorer.near_space`)."""
         if kind is MoveKind.TRANSIT and "near" not in kw:
             kw["near"] = near_space(self)
+        # Where the arm was before the move: the joint path back to it is one way out when
+        # the retract along the line is refused (hapex.runtime.retract_again).
+        self._line_q0: np.ndarray | None = self.rig.executor.measured_q()
         out = await super()._line(target_m, speed, kind, open_cells, **kw)
         # The last line move that moved (a millimetre or more; start, where it came to rest):
         # the way back off a force found at rest (ease_off).
@@ -64,6 +67,7 @@ class RetractMixin(ExplorerCore):
         (recorded, placed where one cell alone can hold it, backed out to where it started:
         :mod:`hapex.runtime.joint_touch`)."""
         q0 = self.rig.executor.measured_q()
+        self._line_q0 = None  # the last move is no line: no line's start to go back to
         out = await move_joints(self.rig.executor, q_to)
         if out.contact is not None:
             from hapex.runtime.joint_touch import on_joint_touch
@@ -90,7 +94,11 @@ class RetractMixin(ExplorerCore):
         be in the cells it is ``leaving``. ``via_m``: first back to this point of the way it
         came (where the contact was detected), when the stop left the tip off that way (a
         hard touch at transit speed pushes the stick aside by millimetres: straight to the
-        start from there drags it across what it met)."""
+        start from there drags it across what it met). A line back refused on the way tries
+        the other safe ways out before the run stops (:mod:`hapex.runtime.retract_again`)."""
+        # (here: the module imports the explorer's near_space, whose package imports this one)
+        from hapex.runtime.retract_again import refused_on_the_way, retract_again
+
         self._reset_latch()
         self.status.phase = "retract"
         if via_m is not None:
@@ -106,6 +114,8 @@ class RetractMixin(ExplorerCore):
                 first = await self.rig.executor.move_line(
                     via, self.retract_speed_mps, MoveKind.RETRACT, opened, near=near_space(self)
                 )
+                if refused_on_the_way(self, first):
+                    first = await retract_again(self, first, via, opened)
                 self._backed(first, "retract")
                 self._reset_latch()
         out = await self.rig.executor.move_line(
@@ -115,6 +125,8 @@ class RetractMixin(ExplorerCore):
             leaving | self._stick_cells_now(),
             near=near_space(self),
         )
+        if refused_on_the_way(self, out):
+            out = await retract_again(self, out, to_m, leaving)
         self._backed(out, "retract")
         if (
             self.rig.monitor.over_threshold
