@@ -197,11 +197,18 @@ def run_hapex(args: list[str]) -> None:
         pass
 
 
-if __name__ == "__main__":
+def study_main(install_more, report_more) -> None:  # type: ignore[no-untyped-def]
+    """``SCRIPT OUT.json -- HAPEX-ARGS``: this module's wrappers and ``install_more()``, the run,
+    then ``report_more(OUT.json)`` (a study script beside this one)."""
     out_json = sys.argv[1]
     assert sys.argv[2] == "--"
     install()
+    install_more()
     try:
         run_hapex(sys.argv[3:])
     finally:
-        report(out_json)
+        report_more(out_json)
+
+
+if __name__ == "__main__":
+    study_main(lambda: None, report)

@@ -122,11 +122,4 @@ def split(path: str) -> dict[str, dict[str, float]]:
 
 
 if __name__ == "__main__":
-    out_json = sys.argv[1]
-    assert sys.argv[2] == "--"
-    et.install()
-    install()
-    try:
-        et.run_hapex(sys.argv[3:])
-    finally:
-        split(out_json)
+    et.study_main(install, split)
