@@ -22,6 +22,8 @@ class DescentWatch:
     cycles: int = 0  # firmware cycles checked during descents
     # (pitch, yaw) of the stick -> the columns its tip descended in
     columns: dict[tuple[float, float], set[tuple[int, int]]] = field(default_factory=dict)
+    # cycles whose stick crossed a cell not known free inside the sweeps' coverage
+    covered_cycles: int = 0
 
 
 def watch_descents(rig: Rig, probers: list, watch: DescentWatch) -> None:  # type: ignore[type-arg]
@@ -69,12 +71,31 @@ def watch_descents(rig: Rig, probers: list, watch: DescentWatch) -> None:  # typ
             w, h, d = tip_cell
             allowed = frozenset({tip_cell, (w, h - 1, d)} & set(grid.indices()))
             watch.columns.setdefault(direction_deg(model), set()).add((w, d))
-        rep = scene_now().check_open(model.collision_capsules(q), allowed)
-        if rep.collides:
+        caps = model.collision_capsules(q)
+        rep = scene_now().check_open(caps, allowed)
+        # The stick alone may cross space the prober's contactless sweeps proved free
+        # (hapex.runtime.prober_fan): its true capsule's part in the cell covered.
+        free = getattr(probers[0], "free", None)
+        bad = [h for h in rep.hits if not _stick_covered(h, caps, free, grid)]
+        if bad:
             where = f"cycle {mock.cycles}, tip {np.round(tip, 4)}"
-            watch.violations.append(f"{where}: {rep.describe()}")
+            what = "; ".join(f"{h.capsule} with {h.obstacle}" for h in bad)
+            watch.violations.append(f"{where}: {what}")
+        elif rep.collides:
+            watch.covered_cycles += 1
 
     mock.firmware_cycle = cycle  # type: ignore[method-assign]
+
+
+def _stick_covered(hit, caps, free, grid) -> bool:  # type: ignore[no-untyped-def]
+    """The stick's hit of a cell not allowed lies in space the sweeps cover (the true
+    capsule's part inside the cell)."""
+    if free is None or hit.capsule != "tool_stick" or isinstance(hit.obstacle, str):
+        return False
+    stick = next(c for c in caps if c.name == "tool_stick")
+    s = grid.cell_size_m
+    lo = np.asarray(grid.center_m(hit.obstacle)) - s / 2
+    return bool(free.covers_capsule(stick.a_m, stick.b_m, stick.radius_m, lo, lo + s))
 
 
 @lru_cache(maxsize=2)

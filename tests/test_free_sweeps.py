@@ -117,3 +117,101 @@ def test_a_step_whose_stick_turned_more_than_its_margin_proves_nothing() -> None
     axes = np.array([_axis(30.0, 30.0), _axis(31.0, 30.0)])  # 1 degree: 5 mm at the root
     assert sweeps.add_move(tips - STICK_M * axes, tips) == 0
     assert not sweeps.covers_points(tips).any()
+
+
+# -- the descent across a part-filled cell (covered_leg, fan_offsets_m) ----------------------
+
+
+class _StickOnly:
+    """Kinematics of a stick alone held at one direction: the joints are the tip's position
+    (a test double for :func:`hapex.core.free_sweeps.covered_leg`)."""
+
+    def __init__(self, axis: np.ndarray) -> None:
+        self.axis = axis
+
+    def fk_tip(self, q: np.ndarray) -> np.ndarray:
+        t = np.eye(4)
+        t[:3, 3] = np.asarray(q, float)[:3]
+        return t
+
+    def ik_tip(self, p: np.ndarray, _seed: np.ndarray):  # type: ignore[no-untyped-def]
+        from types import SimpleNamespace
+
+        return SimpleNamespace(converged=True, q=np.asarray(p, float))
+
+    def joint_delta(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.asarray(b, float) - np.asarray(a, float)
+
+    def collision_capsules(self, q: np.ndarray):  # type: ignore[no-untyped-def]
+        from hapex.core.arm_parts import Capsule, Part
+
+        tip = np.asarray(q, float)[:3]
+        return [Capsule("tool_stick", Part.STICK, tip - STICK_M * self.axis, tip, 0.006)]
+
+
+def _leg_world():  # type: ignore[no-untyped-def]
+    """A 2x2x2 grid of 6 cm cells (x 0.60..0.72, z 0..0.12); a descent down (0.69, 0.03) from
+    0.09 to 0.03 m at 30 down, heading +x: its stick, trailing back over the column's rear
+    face, enters the cell behind the column's bottom cell, C = (1, 0, 0), below a tip height
+    of about 0.05 m; every other cell is allowed (known free, or the leg's open cell)."""
+    from hapex.core.collision import CollisionScene
+    from hapex.core.grid import GridSpec
+
+    g = GridSpec((2, 2, 2), 0.06, (0.60, -0.06, 0.0))
+    scene = CollisionScene(g, (-0.2, -0.1, -0.5), (0.0, 0.1, -0.4))  # every cell an obstacle
+    axis = _axis(30.0, 0.0)
+    c = (1, 0, 0)
+    return g, scene, _StickOnly(axis), axis, c, (lambda cell: cell != c)
+
+
+def _fan(axis: np.ndarray, top: np.ndarray, bottom: np.ndarray, offsets) -> FreeSweeps:  # type: ignore[no-untyped-def]
+    fs = FreeSweeps(FreeMargins.from_thresholds(0.006, 2.0, 4.0, 2000.0))
+    n = np.cross(axis, [0.0, 0.0, 1.0])
+    n /= np.linalg.norm(n)
+    for a in offsets:
+        fs.add_move(*_move(top + a * n, bottom + a * n, axis, steps=60))
+    return fs
+
+
+def test_a_fans_offsets_cover_the_band_they_are_asked_for_nearest_first() -> None:
+    from hapex.core.free_sweeps import VOXEL_M, fan_offsets_m
+
+    rho = 0.0014
+    half = rho - 0.5 * np.sqrt(3.0) * VOXEL_M
+    offs = fan_offsets_m(-0.0085, 0.0085, rho)
+    assert [abs(o) for o in offs] == sorted(abs(o) for o in offs)
+    band = np.linspace(-0.0085, 0.0085, 1001)
+    assert all(min(abs(x - o) for o in offs) <= half + 1e-12 for x in band)
+    assert fan_offsets_m(-0.0085, 0.0085, 0.0004) == []  # a voxel does not fit in the slab
+
+
+def test_a_descent_crosses_a_part_filled_cell_only_as_far_as_the_fan_proves_it_free() -> None:
+    """Without sweeps the leg stops where its stick would enter C (it wants C); a fan of
+    sweeps beside the leg, at the offsets fan_offsets_m gives, lets it go down across C, to
+    within the stick's reach (over cos(pitch)) of the fan's bottom; with the fan's middle
+    sweeps missing, not past where the map stops it."""
+    from hapex.core.free_sweeps import DESCENT_MARGIN_M, covered_leg, fan_offsets_m
+
+    g, scene, model, axis, c, may = _leg_world()
+    top, bottom = np.array([0.69, 0.03, 0.09]), np.array([0.69, 0.03, 0.03])
+    empty = FreeSweeps(FreeMargins.from_thresholds(0.006, 2.0, 4.0, 2000.0))
+    alone = covered_leg(model, scene, g, top, bottom, may, empty)
+    assert alone.point_m is not None and 0.045 < alone.point_m[2] < 0.06
+    assert alone.wanted == {c} and alone.crossed == frozenset()
+    assert alone.bottom_m is not None and alone.bottom_m[2] == pytest.approx(0.03)
+
+    need = 0.006 + DESCENT_MARGIN_M + 0.002
+    offsets = fan_offsets_m(-need, need, empty.margins.free_radius_m)
+    fanned = covered_leg(model, scene, g, top, bottom, may, _fan(axis, top, bottom, offsets))
+    assert fanned.point_m is not None
+    assert fanned.point_m[2] < alone.point_m[2] - 0.005  # deeper across C
+    # ... but never near the fan's own bottom: the stick's rim below its axis in C is proved
+    # free only by sweeps whose tips went lower than the descent's by the rim's reach over
+    # cos(pitch), (6 + 2 + 1) mm / cos 30 = 10.4 mm (why a fan stopped by a box top cannot
+    # bring the descent's tip down onto that top; BENCHMARKS.md 6b, eleventh session)
+    assert fanned.point_m[2] > 0.03 + 0.009
+    assert fanned.crossed == {c}
+
+    gap = [o for o in offsets if abs(o) > 0.002]  # the middle sweeps missing
+    holed = covered_leg(model, scene, g, top, bottom, may, _fan(axis, top, bottom, gap))
+    assert holed.point_m is not None and holed.point_m[2] >= alone.point_m[2] - 1e-9

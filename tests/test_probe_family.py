@@ -98,6 +98,8 @@ def hard_run():  # type: ignore[no-untyped-def]
     g = grid(SHAPE)
     rig, clock = make_rig(world, g)
     dp = DirectionalProber(rig, g, passes(), ExplorationMap(g))
+    for pr in dp.probers:
+        pr.record_free = True  # the contactless moves recorded (no change to the answers)
     watch = DescentWatch()
     watch_descents(rig, dp.probers, watch)
     points = [(0.75, -0.09), (0.72, 0.15)]
@@ -118,6 +120,32 @@ def test_box_tops_the_cells_cannot_hold_are_measured(hard_run) -> None:  # type:
     from hapex.sim.audit import arm_world_contacts
 
     assert arm_world_contacts(model(), (p.q_rad for p in rig.executor.trajectory), world) == []
+
+
+def test_the_runs_contactless_moves_are_recorded_and_prove_no_box_free(hard_run) -> None:  # type: ignore[no-untyped-def]
+    """Every direction's prober records its probes' and transits' stick poses into the one
+    FreeSweeps of the run (hapex.runtime.prober_fan); no point of the world's boxes' faces
+    inside the grid (a 3 mm lattice) lies in what they prove free."""
+    import numpy as np
+
+    world, _rig, dp, _answers, _watch = hard_run
+    free = dp.probers[0].free
+    assert all(p.free is free for p in dp.probers)
+    assert len(free.pieces) > 100
+    g = grid(SHAPE)
+    lo_g = np.asarray(g.origin_m)
+    hi_g = lo_g + np.array([g.shape[2], g.shape[0], g.shape[1]]) * g.cell_size_m
+    points = []
+    for box in world.boxes:
+        lo, hi = np.maximum(box.min_m, lo_g), np.minimum(box.max_m, hi_g)
+        axes = [np.arange(lo[k], hi[k] + 1e-9, 0.003) for k in range(3)]
+        for k in range(3):
+            for face in (lo[k], hi[k]):
+                grid_k = np.meshgrid(*[[face] if j == k else axes[j] for j in range(3)])
+                points.append(np.stack([c.ravel() for c in grid_k], axis=1))
+    pts = np.vstack(points)
+    assert len(pts) > 5000
+    assert not free.covers_points(pts).any()
 
 
 def test_every_direction_the_descents_use_enters_only_its_columns_next_cell(hard_run) -> None:  # type: ignore[no-untyped-def]

@@ -53,19 +53,25 @@ across a part-filled cell every millimetre or two, or the stick stepped sideways
 descent's line. The grid's probes are a cell (6 to 10 cm) apart: on their own they cover
 nothing the descent needs in a part-filled cell, so the class needs moves made to fill it.
 
-**Where it stops** (tenth session): the structure and its coverage test
-(:meth:`FreeSweeps.covers_capsule`: a voxel lies in one convex piece when its eight corners
-do; a voxel counts as meeting the capsule when its centre is within the radius and the
-voxel's half-diagonal) are here. Not done: recording every contactless line move into it (the
-executor's trajectory, the measured joints per step, through the stick's forward kinematics),
-the collision scene taking it (a stick step whose capsule in a cell not known free is covered
-passes; the arm's other parts, which feel nothing, never), the descent's planner asking it
-(:meth:`hapex.core.sweep.Sweep.safe_prefix` per cell), and the fan moves that would fill it.
+**Wired in** (eleventh session; :mod:`hapex.runtime.prober_fan`): the prober records its
+contactless probe and transit moves (the measured joints per control step), sweeps a fan beside
+a leg whose stick alone wants cells the map does not know free, and :func:`covered_leg` lets
+the leg on down as far as its stick, grown by ``DESCENT_MARGIN_M`` and half a test step, is
+covered where it crosses them.
+
+**Where it stops.** The grown stick's rim below its axis, inside such a cell, is proved free
+only by sweeps at the same direction whose tips went lower than the descent's by the rim's
+reach over ``cos(pitch)`` ((6 + 2 + 1) mm / cos 30 = 10.4 mm; asserted in
+tests/test_free_sweeps.py): where the part-filled cell lies beside the stick down to a box top,
+a fan stopped by that top cannot bring the descent's tip onto it (box family seed 20: the
+fan's sweeps all touched the top, 1.7 mm from the truth; the descent's tip still stopped 1.5
+cm over it). It gains where the stick crosses the cell above and leaves it lower down.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -156,6 +162,10 @@ class FreeSweeps:
         self.margins = margins
         self.merge_m = merge_m
         self.pieces: list[Piece] = []
+        # The pieces' boxes (kept up to date by _near_pieces).
+        self._boxes: list[tuple[np.ndarray, np.ndarray]] = []
+        self._lo = np.zeros((0, 3))
+        self._hi = np.zeros((0, 3))
 
     def add_move(self, roots_m: np.ndarray, tips_m: np.ndarray) -> int:
         """One line move that felt nothing, as the stick's poses at its control steps
@@ -232,20 +242,43 @@ class FreeSweeps:
         todo = grid[meets]
         if len(todo) == 0:
             return True
+        # Only the pieces whose boxes hold some of these voxels, each against the voxels in
+        # its box (found by x through the voxels sorted by x).
+        todo = todo[np.argsort(todo[:, 0], kind="stable")]
+        xs = todo[:, 0]
+        vlo, vhi = todo.min(axis=0), todo.max(axis=0) + voxel_m
         ok = np.zeros(len(todo), bool)
         offsets = np.array([[(i >> k) & 1 for k in range(3)] for i in range(8)], float) * voxel_m
-        for pc in self.pieces:
-            plo, phi = pc.box()
-            cand = ~ok & np.all(todo >= plo, axis=1) & np.all(todo + voxel_m <= phi, axis=1)
+        for k in self._near_pieces(vlo, vhi):
+            pc = self.pieces[k]
+            plo, phi = self._lo[k], self._hi[k]
+            i0 = int(np.searchsorted(xs, plo[0], "left"))
+            i1 = int(np.searchsorted(xs, phi[0] - voxel_m, "right"))
+            if i1 <= i0:
+                continue
+            sub = todo[i0:i1]
+            cand = ~ok[i0:i1] & np.all(sub >= plo, axis=1) & np.all(sub + voxel_m <= phi, axis=1)
             if not cand.any():
                 continue
-            corners = (todo[cand][:, None, :] + offsets[None, :, :]).reshape(-1, 3)
+            corners = (sub[cand][:, None, :] + offsets[None, :, :]).reshape(-1, 3)
             inside = (pc.distance_m(corners) <= pc.radius_m).reshape(-1, 8).all(axis=1)
-            idx = np.flatnonzero(cand)
+            idx = i0 + np.flatnonzero(cand)
             ok[idx[inside]] = True
             if ok.all():
                 return True
         return bool(ok.all())
+
+    def _near_pieces(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """The indices of the pieces whose boxes meet the box ``lo``-``hi``."""
+        if len(self._boxes) != len(self.pieces):
+            new = [pc.box() for pc in self.pieces[len(self._boxes) :]]
+            self._boxes += new
+            self._lo = np.vstack([self._lo, np.array([b[0] for b in new]).reshape(-1, 3)])
+            self._hi = np.vstack([self._hi, np.array([b[1] for b in new]).reshape(-1, 3)])
+        if not self.pieces:
+            return np.zeros(0, int)
+        meet = np.all(self._lo <= hi, axis=1) & np.all(self._hi >= lo, axis=1)
+        return np.flatnonzero(meet)
 
 
 def _piece(tips: np.ndarray, axes: np.ndarray, k0: int, k1: int) -> tuple[Piece, float]:
@@ -263,3 +296,119 @@ def _piece(tips: np.ndarray, axes: np.ndarray, k0: int, k1: int) -> tuple[Piece,
 
 def _t(v: np.ndarray) -> tuple[float, float, float]:
     return (float(v[0]), float(v[1]), float(v[2]))
+
+
+# -- the descent across a part-filled cell (issue 15, the partial-cell class) -----------------
+
+# How far the descent's true stick may be from its planned pose: the tracking error (the
+# measured stick from its reference) and the reading error (the true stick from the measured):
+# assumed (on the mock the largest true-tip error from the reference over the four grid moves
+# is 0.92 mm, BENCHMARKS.md 2a; not observable on the real arm).
+DESCENT_MARGIN_M = 0.002
+# The step of the coverage test along a leg: the stick between two steps lies within half a
+# step of one of them, which is added to the radius tested.
+COVER_STEP_M = 0.002
+
+
+@dataclass(frozen=True)
+class CoveredLeg:
+    """How far down a leg the stick may go with the sweeps' coverage (see :func:`covered_leg`).
+
+    ``point_m``: the furthest tip position up to which every step is allowed (None: not even
+    the first); ``crossed``: the cells not allowed by the map that the stick crosses there,
+    covered; ``wanted``: the cells only the stick meets, not covered, along the leg as far as
+    ``bottom_m`` (the last step before one that no coverage can pass: another part of the arm
+    in a cell not allowed, the robot body, no IK)."""
+
+    point_m: tuple[float, float, float] | None
+    crossed: frozenset[tuple[int, int, int]]
+    wanted: frozenset[tuple[int, int, int]]
+    bottom_m: tuple[float, float, float] | None
+
+
+def covered_leg(
+    model: object,
+    scene: object,
+    grid: object,
+    q_start: np.ndarray,
+    p_to: np.ndarray,
+    may: object,
+    free: FreeSweeps,
+    stick_name: str = "tool_stick",
+    margin_m: float = DESCENT_MARGIN_M,
+    step_m: float = COVER_STEP_M,
+) -> CoveredLeg:
+    """The tip's straight move from ``q_start`` to ``p_to`` (IK every ``step_m``, as
+    :func:`hapex.core.sweep.sweep_line`) against ``scene`` (every cell an obstacle): a step is
+    allowed when every cell a capsule meets is one ``may(cell)`` allows, or, for the stick
+    alone, one whose part inside it, the stick's capsule grown by ``margin_m`` and half a step,
+    ``free`` covers (:meth:`FreeSweeps.covers_capsule`). So the stick crosses only space the
+    map knows free, the leg's open cell, or the sweeps proved free; every other part keeps
+    to the map's."""
+    from hapex.core.collision import BODY
+
+    m: Any = model
+    g: Any = grid
+    p_from = np.asarray(m.fk_tip(q_start)[:3, 3], float)
+    p_to = np.asarray(p_to, float)
+    n = max(1, int(np.ceil(float(np.linalg.norm(p_to - p_from)) / step_m)))
+    q = np.asarray(q_start, float)
+    s = g.cell_size_m
+    grow = margin_m + 0.5 * step_m
+    point: tuple[float, float, float] | None = None
+    bottom: tuple[float, float, float] | None = None
+    crossed: set[tuple[int, int, int]] = set()
+    wanted: set[tuple[int, int, int]] = set()
+    allowed = True
+    for i in range(n + 1):
+        p = p_from + (i / n) * (p_to - p_from)
+        if i > 0:
+            ik = m.ik_tip(p, q)
+            if not ik.converged or float(np.max(np.abs(m.joint_delta(q, ik.q)))) > 0.15:
+                break
+            q = ik.q
+        caps = m.collision_capsules(q)
+        report = scene.check_open(caps, ())  # type: ignore[attr-defined]
+        stick = next(c for c in caps if c.name == stick_name)
+        hard, here_cross, here_want = False, set(), set()
+        for hit in report.hits:
+            c = hit.obstacle
+            if c == BODY or (hit.capsule != stick_name and not may(c)):  # type: ignore[operator]
+                hard = True
+                break
+            if may(c):  # type: ignore[operator]
+                continue
+            lo = np.asarray(g.center_m(c)) - s / 2
+            if free.covers_capsule(stick.a_m, stick.b_m, stick.radius_m + grow, lo, lo + s):
+                here_cross.add(c)
+            else:
+                here_want.add(c)
+        if hard:
+            break
+        t = (float(p[0]), float(p[1]), float(p[2]))
+        bottom = t
+        wanted |= here_want
+        if allowed and not here_want:
+            point = t
+            crossed |= here_cross
+        else:
+            allowed = False
+    return CoveredLeg(point, frozenset(crossed), frozenset(wanted), bottom)
+
+
+def fan_offsets_m(
+    need_lo_m: float, need_hi_m: float, free_radius_m: float, voxel_m: float = VOXEL_M
+) -> list[float]:
+    """Offsets (m, across the stick and its motion) of parallel sweeps whose slabs together
+    cover the band ``[need_lo_m, need_hi_m]``: slabs ``free_radius_m`` either side of each,
+    less a voxel's half-diagonal (a voxel counts only inside one piece), overlapping; nearest
+    zero first. Empty when the free radius cannot cover a voxel."""
+    half = free_radius_m - 0.5 * np.sqrt(3.0) * voxel_m
+    if half <= 0.0 or need_hi_m < need_lo_m:
+        return []
+    width = need_hi_m - need_lo_m - 2.0 * half
+    if width <= 0.0:
+        return [0.5 * (need_lo_m + need_hi_m)]
+    k = int(np.ceil(width / (1.9 * half))) + 1
+    out = [need_lo_m + half + j * width / (k - 1) for j in range(k)]
+    return sorted(out, key=abs)

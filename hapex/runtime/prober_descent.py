@@ -7,16 +7,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from hapex.core.boundary import speed_within_stop_m
 from hapex.core.control import StopReason
 from hapex.core.descent import Descent, ProbeReason
 from hapex.core.grid import CellState, Index
 from hapex.runtime.motion import Extension, MoveKind
 from hapex.runtime.probe_answer import DescentOutcome, ProbeAnswer
-from hapex.runtime.prober_base import ProberBase
+from hapex.runtime.prober_fan import FanMixin
 
 
-class DescentMixin(ProberBase):
+class DescentMixin(FanMixin):
     def _answer_of(
         self, at_m: tuple[float, float], plan: Descent, out: DescentOutcome
     ) -> ProbeAnswer:
@@ -150,14 +149,31 @@ class DescentMixin(ProberBase):
             # terrain may be met before the stick would need more), then say why it stops.
             may = self._may_touch(plan, h)
             part = sw.safe_prefix(may)  # type: ignore[arg-type]
+            # Deeper where the stick alone would cross cells the sweeps prove free in part
+            # (after a fan of sweeps beside the leg: hapex.runtime.prober_fan).
+            crossed: frozenset[Index] = frozenset()
+            fanned = await self.fan_prefix(plan, h, may, part)
+            if fanned is not None:
+                part = (float(fanned[0][0]), float(fanned[0][1]), float(fanned[0][2]))
+                crossed = fanned[1]
             if part is None or part[2] > plan.point(h)[2] - 0.002:
                 return DescentOutcome(ProbeReason.NO_SAFE_DESCENT, self._why_not(plan, h, sw))
-            result = await self._leg_move(plan, h, np.asarray(part))
+            result = await self._leg_move(plan, h, np.asarray(part), crossed)
             if isinstance(result, DescentOutcome):
                 return result
             self.lowest_m = min(self.lowest_m, part[2])
+            if crossed and abs(part[2] - plan.point(h - 1)[2]) < 0.001:
+                # The whole leg, by the sweeps: on at the next level.
+                if h == 0:
+                    return DescentOutcome(
+                        ProbeReason.NO_CONTACT,
+                        f"no contact down to the grid's bottom (tip at {part[2]:.3f} m)",
+                    )
+                self._passed(plan.cell(h - 1))
+                h -= 1
+                continue
             # Back up to the level, out of the column's next cell (still not known).
-            await self._retract(np.asarray(plan.point(h)), plan.leg_open(h))
+            await self._retract(np.asarray(plan.point(h)), plan.leg_open(h) | crossed)
             return DescentOutcome(ProbeReason.NO_SAFE_DESCENT, self._why_not(plan, h, sw))
 
     async def _into_lost(self, plan: Descent, h: int) -> DescentOutcome:
@@ -233,25 +249,6 @@ class DescentMixin(ProberBase):
             return f"no contact down to {self.lowest_m:.3f} m; below, {sw.detail}"
         return f"no contact down to {self.lowest_m:.3f} m; the leg below {z:.3f} m is refused"
 
-    def _descent_speed_mps(self, goal_m: np.ndarray) -> float:
-        """The probe speed, or less where a contact stop along the leg would pass the
-        overtravel budget (as a probe's speed profile caps its entry into a cell)."""
-        ex = self.rig.executor
-        q = ex.measured_q()
-        u = np.asarray(goal_m, float) - ex.tip_m(q)
-        n = float(np.linalg.norm(u))
-        if n < 1e-9:
-            return self.probe_speed_mps
-        return speed_within_stop_m(
-            self.rig.model.tip_jacobian(q),
-            u / n,
-            ex.stop_budget_m,
-            ex.braking_accel_rad_s2(),
-            ex.stop_delay_s,
-            self.probe_speed_mps,
-            proportional=ex.contact_brake_proportional,
-        )
-
     def _passed(self, cell: Index) -> None:
         """The tip passed the centre of the column's ``cell`` without a contact: free, unless
         the map knows it occupied already (a box filling part of it, touched from the side:
@@ -264,7 +261,11 @@ class DescentMixin(ProberBase):
             self.current = cell
 
     async def _leg_move(
-        self, plan: Descent, h: int, part_m: np.ndarray | None = None
+        self,
+        plan: Descent,
+        h: int,
+        part_m: np.ndarray | None = None,
+        crossed: frozenset[Index] = frozenset(),
     ) -> DescentOutcome | int:
         """One probe move down from level ``h``, extended down the column while the next legs'
         needs are known free (or, with ``part_m``, only that far down the leg). The level it
@@ -272,7 +273,8 @@ class DescentMixin(ProberBase):
         a part of a leg)."""
         self.status.phase = "descent"
         target_h = h - 1
-        open_cells = plan.leg_open(h)
+        # ``crossed``: cells the stick alone crosses where the sweeps cover it (a part leg).
+        open_cells = plan.leg_open(h) | crossed
         goal = np.asarray(plan.point(target_h)) if part_m is None else part_m
         chk = self._precheck(goal, open_cells)
         if not chk.ok:
@@ -327,7 +329,7 @@ class DescentMixin(ProberBase):
         first = levels[0]
         back = np.asarray(plan.point(first + 1)) if part_m is None else np.asarray(plan.point(h))
         target_cell = plan.cell(first) if first >= 0 else None
-        leaving = frozenset(plan.cell(k) for k in levels if k >= 0)
+        leaving = frozenset(plan.cell(k) for k in levels if k >= 0) | crossed
         if out.contact is not None:
             self._contact_kind = "descent"
             self._record_contact(out, target_cell)
