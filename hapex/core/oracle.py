@@ -6,7 +6,11 @@ obstacles. A cell is **probe-able** when, at some candidate direction, a probe o
 (:func:`hapex.core.probe_options.find_probe`: IK at that direction, the probe rule, the straight
 probe line with the arm, tool and stick clear of the true obstacles, only the target open to the
 stick) from a truly free cell the tip can get to (connected through truly free cells to the
-near face), or from outside the grid (in front of a nearest-layer cell, above a top-row one).
+near face), or from outside the grid (in front of a nearest-layer cell, above a top-row one);
+a launch inside the grid counts only where the tool can get to it at that direction
+(:class:`hapex.core.launch_reach.LaunchReach`: an entry, lines and turns of the tool through
+the true free space, each checked; pillars family seed 11's (4, 1, 3) was counted from a
+launch none of them reaches).
 The run's **completeness** is the share of probe-able cells it classified (free or occupied);
 the cells it missed are listed.
 
@@ -34,6 +38,7 @@ import numpy as np
 
 from hapex.core.collision import CollisionScene
 from hapex.core.grid import CellState, GridSpec, Index
+from hapex.core.launch_reach import LaunchReach
 from hapex.core.map import ExplorationMap
 from hapex.core.probe_options import DirectionTable, ProbeRule, RefusalCache, probeable_cells
 from hapex.core.probe_through import (
@@ -116,7 +121,10 @@ def oracle(
     free = reachable_free(grid, occupied)
     scene = truth_scene(grid, body_min_m, body_max_m, body_exempt)
     scene.sync_free(i for i in grid.indices() if i not in occupied)
-    how = probeable_cells(tables, scene, grid, free, grid.indices(), rule)
+    launches = LaunchReach(tables, scene, grid, free, rule)
+    how = probeable_cells(
+        tables, scene, grid, free, grid.indices(), rule, launch_ok=launches.reachable
+    )
     return OracleResult(frozenset(how), occupied, how)
 
 
@@ -145,6 +153,11 @@ def learnable(
     cell.)"""
     occupied = truth_occupied(grid, world)
     scene = truth_scene(grid, body_min_m, body_max_m, body_exempt)
+    # Whether the tool can get to a launch, asked in the true free space (a bound from above
+    # on what the knowledge learned so far allows).
+    truth = truth_scene(grid, body_min_m, body_max_m, body_exempt)
+    truth.sync_free(i for i in grid.indices() if i not in occupied)
+    launches = LaunchReach(tables, truth, grid, reachable_free(grid, occupied), rule)
     known_free: set[Index] = set()
     how: dict[Index, tuple[int, Index | None]] = {}
     cache: RefusalCache = {}
@@ -188,7 +201,10 @@ def learnable(
             for t in grid.indices():
                 if t in how:
                     continue
-                hit = probeable_cells(tables, scene, grid, known_free, [t], rule, cache=cache)
+                hit = probeable_cells(
+                    tables, scene, grid, known_free, [t], rule, cache=cache,
+                    launch_ok=launches.reachable,
+                )  # fmt: skip
                 if t in hit:
                     learn(t, hit[t])
                     settle_sets()

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Collection, Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -162,15 +163,17 @@ def find_probe(
     rule: ProbeRule,
     front: bool = True,
     cache: RefusalCache | None = None,
+    launch_ok: Callable[[Index], bool] | None = None,
 ) -> Index | None | bool:
     """A launch for a safe probe of ``target`` at this direction: a free neighbour's index,
     None for the front point, :func:`above_launch` for the point above a top-row cell (where
     ``rule.from_above``; both outside the grid, known free; ``front=False`` leaves them out),
-    or False when there is none: the first of :func:`probe_launches`. ``cache`` (one per
-    scene whose obstacles only ever become free) skips lines refused before that are refused
-    still."""
+    or False when there is none: the first of :func:`probe_launches` (a neighbour only where
+    ``launch_ok`` says the tool can get to it, when given). ``cache`` (one per scene whose
+    obstacles only ever become free) skips lines refused before that are refused still."""
     for launch in probe_launches(table, scene, grid, free, target, rule, front, cache):
-        return launch
+        if launch is None or is_above(grid, launch) or launch_ok is None or launch_ok(launch):
+            return launch
     return False
 
 
@@ -240,13 +243,17 @@ def probeable_cells(
     rule: ProbeRule,
     first_only: bool = False,
     cache: RefusalCache | None = None,
+    launch_ok: Callable[[int, Index], bool] | None = None,
 ) -> dict[Index, tuple[int, Index | None]]:
     """Every target with a safe probe at some direction: ``{target: (direction, launch)}``
-    (the first direction in ``tables`` order that has one). ``first_only`` stops at one."""
+    (the first direction in ``tables`` order that has one). ``first_only`` stops at one.
+    ``launch_ok(direction, cell)``: a launch inside the grid counts only where it says the tool
+    can get to it (the oracles': :class:`hapex.core.launch_reach.LaunchReach`)."""
     out: dict[Index, tuple[int, Index | None]] = {}
     for t in targets:
         for k, table in enumerate(tables):
-            launch = find_probe(table, scene, grid, free, t, rule, cache=cache)
+            ok = None if launch_ok is None else partial(launch_ok, k)
+            launch = find_probe(table, scene, grid, free, t, rule, cache=cache, launch_ok=ok)
             if launch is not False:
                 out[t] = (k, launch if isinstance(launch, tuple) else None)
                 break
