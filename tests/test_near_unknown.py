@@ -114,3 +114,49 @@ def test_the_space_named_is_every_cell_not_known_free() -> None:
     space = near_space(core)  # type: ignore[arg-type]
     assert space is not None and len(space.lo_m) == 2
     assert space.within_m == g.cell_size_m / 2 - prof.tool.stick_radius_m
+
+
+def _sliver_probe(near: bool) -> tuple[float, float]:
+    """A probe along +x from the centre of (5, 4, 0) into (5, 4, 2), its line 15 mm from the
+    face of the neighbour (6, 4, 1), whose box reaches 25 mm out into (5, 4, 1), the cell the
+    probe crosses before its target: (speed at the contact, overtravel)."""
+    from hapex.core.boundary import Boundary
+
+    g = grid((10, 10, 6))
+    n_lo, n_hi = (np.asarray(v) for v in g.cell_bounds_m((6, 4, 1)))
+    sliver = Box((n_lo[0], n_lo[1] - 0.025, n_lo[2] - 0.2), (n_hi[0], n_hi[1], n_hi[2] + 0.2), "s")
+    y_m = n_lo[1] - 0.015
+    start = np.asarray(g.center_m((5, 4, 0)))
+    target = np.asarray(g.center_m((5, 4, 2)))
+    start[1] = target[1] = y_m
+    t_lo, t_hi = g.cell_bounds_m((5, 4, 2))
+    rig, clock = make_rig(World("sliver", (sliver,)), None, solve(start))
+    speed = rig.profile.motion.probe_speed_mps
+    within_m = g.cell_size_m / 2.0 - rig.profile.tool.stick_radius_m
+    space = NearSpace(n_lo[None], n_hi[None], within_m, speed)
+    out = run_on(
+        rig,
+        clock,
+        lambda: rig.executor.move_line(
+            target,
+            0.2,
+            MoveKind.PROBE,
+            frozenset({(5, 4, 2)}),
+            boundary=Boundary(tuple(t_lo), tuple(t_hi), speed),  # type: ignore[arg-type]
+            near=space if near else None,
+        ),
+    )
+    assert out.contact is not None and out.contact_speed_mps is not None
+    rest = model().fk_tip(true_q(rig))[:3, 3]
+    return out.contact_speed_mps, float(np.linalg.norm(rest - out.contact_tip_m))
+
+
+def test_a_probe_meets_a_sliver_before_its_target_cell_at_the_entry_speed() -> None:
+    # The launch cell's far half and the cells a probe crosses before its target were swept
+    # only up to their centres: a neighbour's sliver there is met before the stick enters the
+    # target cell, where the boundary's cap starts.
+    budget = 0.005
+    fast_speed, fast_over = _sliver_probe(near=False)
+    slow_speed, slow_over = _sliver_probe(near=True)
+    assert fast_speed > 0.11 and fast_over > slow_over  # what the near zones add to a probe
+    assert slow_speed <= 0.1 * 1.05 and slow_over <= budget

@@ -44,8 +44,10 @@ class RetractMixin(ExplorerCore):
         """Every one-line move; a transit that ends on a stick contact is handled as a touch
         (recorded, its cell corrected, backed out: :mod:`hapex.runtime.transit_touch`). A
         transit slows where its stick passes near cells not known free
-        (:mod:`hapex.runtime.explorer.near_space`)."""
-        if kind is MoveKind.TRANSIT and "near" not in kw:
+        (:mod:`hapex.runtime.explorer.near_space`), and so does a probe before its stick
+        enters the target cell: the launch cell's far half (its centre to the target's face)
+        was never swept, and a sliver of the target's or a neighbour's obstacle may be there."""
+        if kind in (MoveKind.TRANSIT, MoveKind.PROBE) and "near" not in kw:
             kw["near"] = near_space(self)
         # Where the arm was before the move: the joint path back to it is one way out when
         # the retract along the line is refused (hapex.runtime.retract_again).

@@ -17,10 +17,10 @@ import numpy as np
 from hapex.core.boundary import Boundary
 from hapex.core.control import StepResult, StopReason, control_step
 from hapex.core.grid import Index
-from hapex.core.reference import LineReference, PathLimits
+from hapex.core.reference import LineReference, PathLimits, SlowZones
 from hapex.runtime.motion.late import LateVerdict
 from hapex.runtime.motion.late_hold import hold_or_stop
-from hapex.runtime.motion.near_zones import NearSpace, near_zones
+from hapex.runtime.motion.near_zones import NearSpace, merged, near_zones
 from hapex.runtime.motion.outcome import (
     STOPPING_POINT_CHECKED,
     ExtendFn,
@@ -149,8 +149,8 @@ async def _follow(
         still_in = max(0.0, float(np.dot(pending[0] - start, u)))
     plan = probe_plan(ex, q, start, state.target_m, state.boundary, still_in)
     zones = plan.zones
-    if zones is None and state.near is not None and state.boundary is None:
-        zones = near_zones(ex, q, start, state.target_m, state.near)
+    if state.near is not None:
+        zones = merged(zones, near_zones(ex, q, start, state.target_m, state.near))
     ref = LineReference(start, state.target_m, limits, slow=zones)
     if state.boundary is not None:
         outcome.boundary_caps_mps.append(plan.speed_mps)
@@ -233,7 +233,15 @@ async def _follow(
                 if ext.boundary is not None:
                     outcome.boundary_caps_mps.append(plan.speed_mps)
                     state.crossing = plan.entry_point_m
-                ref.retarget(tau, ext.target_m, slow=plan.zones)
+                zones = plan.zones
+                if state.near is not None and plan.zones is not None:
+                    # The segment runs from the centre of the cell just passed (swept only up
+                    # to there) to the next cell's: its axis is within half a cell of the next
+                    # cell the whole way, inside that cell's near zone (NearSpace.within_m is
+                    # half a cell less the stick's radius): capped all along, at the entry's
+                    # speed (the same stop-budget speed for the same direction).
+                    zones = SlowZones(plan.zones.speed_mps, ((0.0, float("inf")),))
+                ref.retarget(tau, ext.target_m, slow=zones)
                 state.boundary = ext.boundary
                 tau = 0.0
                 state.open_now = ext.open_cells

@@ -65,3 +65,12 @@ def near_zones(
     margin = ex.boundary_margin_m
     zones = tuple((max(0.0, s0 - margin), s1) for s0, s1 in intervals)
     return SlowZones(_REFERENCE_SHARE * speed, zones)
+
+
+def merged(a: SlowZones | None, b: SlowZones | None) -> SlowZones | None:
+    """Both sets of slow stretches at the lower of their caps (a probe's boundary zone and its
+    near zones are capped at the same stop-budget speed: the same direction, the same probe
+    speed)."""
+    if a is None or b is None:
+        return a if b is None else b
+    return SlowZones(min(a.speed_mps, b.speed_mps), a.intervals_m + b.intervals_m)
