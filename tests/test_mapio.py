@@ -68,20 +68,25 @@ def _cell_doc(i, **over):
         (json.dumps([1, 2]), "expected a JSON object"),
         (json.dumps(_doc(format="octomap")), "not a hapex map"),
         (json.dumps(_doc(version=2)), "unsupported map version"),
-        (json.dumps(_doc(grid={"shape": [4, 3], "cell_size_m": 0.1, "origin_m": [0, 0, 0]})),
-         "list of 3"),
-        (json.dumps(_doc(grid={"shape": [4, 0, 2], "cell_size_m": 0.1, "origin_m": [0, 0, 0]})),
-         "positive"),
-        (json.dumps(_doc(grid={"shape": [4, 3, 2], "cell_size_m": -1, "origin_m": [0, 0, 0]})),
-         "positive"),
+        (
+            json.dumps(_doc(grid={"shape": [4, 3], "cell_size_m": 0.1, "origin_m": [0, 0, 0]})),
+            "list of 3",
+        ),
+        (
+            json.dumps(_doc(grid={"shape": [4, 0, 2], "cell_size_m": 0.1, "origin_m": [0, 0, 0]})),
+            "positive",
+        ),
+        (
+            json.dumps(_doc(grid={"shape": [4, 3, 2], "cell_size_m": -1, "origin_m": [0, 0, 0]})),
+            "positive",
+        ),
         (json.dumps(_doc(cells={})), "'cells' must be a list"),
         (json.dumps(_cell_doc(0, index=[9, 0, 0])), "outside the grid"),
         (json.dumps(_cell_doc(0, state="solid")), "unknown state"),
         (json.dumps(_cell_doc(0, reason="tired")), "unknown reason"),
         (json.dumps(_cell_doc(0, center_m=[0.0, 0.0, 0.0])), "does not match"),
         (json.dumps(_cell_doc(0, state="blocked")), "does not fit"),
-        (json.dumps(_cell_doc(1, index=[0, 0, 0], center_m=[0.55, -0.15, 0.15])),
-         "listed twice"),
+        (json.dumps(_cell_doc(1, index=[0, 0, 0], center_m=[0.55, -0.15, 0.15])), "listed twice"),
     ],
 )
 def test_a_corrupt_map_file_is_one_clear_config_error(tmp_path, content, message):

@@ -122,3 +122,58 @@ def test_a_retare_that_the_sticks_weight_cannot_explain_is_a_sensor_fault() -> N
     assert ev is not None and ev.reason is StopReason.SENSOR_FAULT
     assert "re-tare after a" in ev.detail and "touching something" in ev.detail
     assert rig.tares == []
+
+
+def test_a_retare_finding_the_stick_resting_lightly_on_something_eases_off_it() -> None:
+    """A probe can hold a cell free with the stick's side a millimetre inside a sliver (under
+    the thresholds: unfelt); the re-tare at the next orientation then reads what the weight does
+    not explain (unaligned wall world: 1.24 N, and the run stopped, "is the stick touching
+    something?"). With an explorer's way off, the stick eases off the way the reading pushes
+    it, in checked steps, and the tare is taken where the reading is explained."""
+    from simrig import grid, true_tip
+
+    from hapex.core.grid import CellState
+    from hapex.core.map import ExplorationMap
+    from hapex.core.planners import make_planner
+    from hapex.core.reach import compute_reach
+    from hapex.core.world import Box, World
+    from hapex.runtime.explorer import Explorer
+
+    g = grid((10, 10, 6))
+    reach = compute_reach(model(), g, ready_q())
+
+    def rig_and_explorer(world: World):  # type: ignore[no-untyped-def]
+        rig, clock = make_rig(world, g, np.asarray(profile().home_rad))
+        cells = ExplorationMap(g)
+        for c in g.indices():
+            cells.classify(c, CellState.FREE)
+        return rig, clock, Explorer(rig, g, make_planner("sweep", g, 0), reach, cells=cells)
+
+    async def rest_tip(rig, ex):  # type: ignore[no-untyped-def]
+        ex._apply_resumed_scene()
+        await turn_to(rig, model())
+        return true_tip(rig)
+
+    # Where the stick's tip truly comes to rest at FREE_POINT (the arm's sag and its encoder
+    # counts: under a millimetre off), in an empty world.
+    rig, clock, ex = rig_and_explorer(World("empty", ()))
+    p = run_on(rig, clock, lambda: rest_tip(rig, ex))
+    # A small block beside it, 0.9 mm into the tip's sphere (about 1.8 N, under the 2 N lateral
+    # threshold).
+    r = profile().tool.stick_radius_m
+    lo = (p[0] - 0.004, p[1] + r - 0.0009, p[2] - 0.004)
+    rig, clock, ex = rig_and_explorer(
+        World("graze", (Box(lo, (p[0] + 0.004, p[1] + 0.02, p[2] + 0.004)),))
+    )
+
+    async def body():  # type: ignore[no-untyped-def]
+        pressed = await rest_tip(rig, ex)
+        rec = await retare_if_turned(rig, ex.ease_off_rest)
+        return pressed, rec, true_tip(rig)
+
+    pressed, rec, end = run_on(rig, clock, body)
+    assert rig.latch.event is None, rig.latch.event
+    assert rec is not None and rec.eased
+    assert any("off a light touch found at rest" in d for d in ex.result.refusals)
+    moved = end - pressed
+    assert 0.0 < float(np.linalg.norm(moved)) <= 0.006 and moved[1] < 0.0  # off the block, -y

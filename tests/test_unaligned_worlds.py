@@ -58,13 +58,16 @@ def test_a_stick_pressed_sideways_after_its_retract_eases_off_across_its_axis(
     assert s["arm_world_contacts"] == 0
 
 
-def test_a_stick_resting_lightly_on_a_sliver_at_a_re_tare_eases_off_it(tmp_path: Path) -> None:
-    """The same world with transits slowed near cells not known free: a probe held the cell
-    (1, 1, 2) free with its tip at the centre, 5 mm from the wall's face, the stick's capsule
-    0.9 mm into the wall (under 2 N: a graze the thresholds cannot feel). The re-tare before the
-    next probe read 1.24 N the weight does not explain and stopped the run, exit 4
-    "sensor_fault: ... is the stick touching something?". Now the stick eases off the way that
-    reading pushes it, the tare is taken where the reading is explained, and the run ends."""
+def test_the_wall_world_with_the_slow_down_near_unknown_space_runs_to_the_end(
+    tmp_path: Path,
+) -> None:
+    """The same world with transits and probes slowed near cells not known free. With transits
+    slowed (tenth session) a probe held the cell (1, 1, 2) free with the stick's capsule 0.9 mm
+    into the wall (unfelt); the re-tare before the next probe read 1.24 N the weight does not
+    explain and stopped the run, exit 4 "sensor_fault: ... is the stick touching something?".
+    The stick now eases off such a touch (tests/test_retare.py, the mechanism on its own); with
+    probes slowed too (eleventh session) this run's path no longer rests on the wall at a
+    re-tare. Either way the run ends, every cell classified, the arm clear of the world."""
     world = tmp_path / "wall.toml"
     world.write_text(WALL_AND_POST)
     run = explore(
@@ -73,8 +76,6 @@ def test_a_stick_resting_lightly_on_a_sliver_at_a_re_tare_eases_off_it(tmp_path:
     s = run.summary
     assert s["exit_code"] == 0 and s["stopped"] is None, s["stopped"]
     assert s["cells"]["unknown"] == 0
-    details = json.loads((tmp_path / "r" / "summary.json").read_text())["refusal_details"]
-    assert any("off a light touch found at rest" in d for d in details), details
     assert s["arm_world_contacts"] == 0
 
 
