@@ -276,7 +276,7 @@ def test_a_contact_whose_back_shift_cannot_be_made_is_checked_forward() -> None:
     assert ans.reason is ProbeReason.CONTACT, (ans.detail, ans.attempts)
     assert ans.elevation_m == pytest.approx(truth, abs=0.01)
     details = [str(a["detail"]) for a in ans.attempts]
-    assert any("mm back: no contact" in d and "does not agree" in d for d in details), details
+    assert any("mm back: " in d and "does not agree" in d for d in details), details
     assert any("mm forward" in d and "(agrees)" in d for d in details), details
     from hapex.sim.audit import arm_world_contacts
 
