@@ -17,7 +17,7 @@ import numpy as np
 from hapex.core.boundary import Boundary
 from hapex.core.control import StepResult, StopReason, control_step
 from hapex.core.grid import Index
-from hapex.core.reference import LineReference, PathLimits, SlowZones
+from hapex.core.reference import LineReference, PathLimits
 from hapex.runtime.motion.late import LateVerdict
 from hapex.runtime.motion.late_hold import hold_or_stop
 from hapex.runtime.motion.near_zones import NearSpace, merged, near_zones
@@ -233,15 +233,10 @@ async def _follow(
                 if ext.boundary is not None:
                     outcome.boundary_caps_mps.append(plan.speed_mps)
                     state.crossing = plan.entry_point_m
-                zones = plan.zones
-                if state.near is not None and plan.zones is not None:
-                    # The segment runs from the centre of the cell just passed (swept only up
-                    # to there) to the next cell's: its axis is within half a cell of the next
-                    # cell the whole way, inside that cell's near zone (NearSpace.within_m is
-                    # half a cell less the stick's radius): capped all along, at the entry's
-                    # speed (the same stop-budget speed for the same direction).
-                    zones = SlowZones(plan.zones.speed_mps, ((0.0, float("inf")),))
-                ref.retarget(tau, ext.target_m, slow=zones)
+                # (A blended extension keeps the boundary's zones only: capping its whole
+                # segment as near the next cell, measured, took wall-gap seed 1 4x4x4 to 85 %:
+                # BENCHMARKS 3c, eleventh session.)
+                ref.retarget(tau, ext.target_m, slow=plan.zones)
                 state.boundary = ext.boundary
                 tau = 0.0
                 state.open_now = ext.open_cells
