@@ -30,13 +30,13 @@ from hapex.config import Profile
 from hapex.core.kinematics import ArmModel
 from hapex.core.world import Box, World
 from hapex.runtime.sim_box_force import (
+    _S,
     BoxShape,
     _signed_distance_only,
     box_contact_force,
     box_contact_force_sd,
 )
 from hapex.sim.contact import (
-    _SAMPLES,
     dome_force,
     touched_point,
     weight_base_n,
@@ -44,7 +44,6 @@ from hapex.sim.contact import (
 
 # Slack on the clearance bound for the rounding of interpolated points (far below a micrometre).
 CLEARANCE_SLACK_M = 1e-9
-_S = np.linspace(0.0, 1.0, _SAMPLES)[:, None]
 
 
 class PoseTrack:
